@@ -1,0 +1,26 @@
+"""ROS 2 message types without a ROS 2 install.
+
+The standard types come from the ``rosbags`` type store; bundled custom types live in
+``definitions/<pkg>/msg/*.msg``; users add directories with the same convention.
+"""
+
+from uavmesh.msgs.errors import DuplicateTypeError, MsgDefinitionError, MsgError, UnknownTypeError
+from uavmesh.msgs.store import (
+    BUNDLED_DIR,
+    find_msg_files,
+    load_store,
+    normalize_type_name,
+    resolve_type,
+)
+
+__all__ = [
+    "BUNDLED_DIR",
+    "DuplicateTypeError",
+    "MsgDefinitionError",
+    "MsgError",
+    "UnknownTypeError",
+    "find_msg_files",
+    "load_store",
+    "normalize_type_name",
+    "resolve_type",
+]
