@@ -1,0 +1,98 @@
+"""Wire protocol frames and the link sessions (DESIGN §2).
+
+- :mod:`~uavmesh.link.frames`: the six frames, byte-exact ``encode`` / never-raising ``decode``.
+- :mod:`~uavmesh.link.signing`: the optional 8-byte HMAC trailer and key loading.
+- :class:`UavSession`: the sender role (hostname, specs with back-off, data after ack).
+- :class:`GroundSession`: the receiver role (registrations, acks, counters, samples).
+- :class:`LinkEndpoint`: one node running both roles (uplink and downlink).
+
+Sessions are pure state machines on an injected :class:`Clock`; they do no I/O.
+"""
+
+from uavmesh.link.clock import Clock, ManualClock
+from uavmesh.link.endpoint import LinkEndpoint
+from uavmesh.link.errors import FrameError, LinkError, SessionError, SigningError
+from uavmesh.link.frames import (
+    MAX_TEXT,
+    MAX_TYPE,
+    RECEIVER_FRAMES,
+    SENDER_FRAMES,
+    SENSOR_CODES,
+    AckFrame,
+    BadFrame,
+    DataFrame,
+    Frame,
+    HostnameFrame,
+    Reason,
+    SpecFrame,
+    UnknownHostnameFrame,
+    UnknownSensorFrame,
+    decode,
+    describe,
+    encode,
+    format_address,
+    is_sensor_code,
+    valid_text,
+    valid_type_name,
+)
+from uavmesh.link.ground_session import (
+    CodeStats,
+    GroundSession,
+    Outcome,
+    Received,
+    Registration,
+    Sample,
+    SourceStats,
+)
+from uavmesh.link.signing import Signer, generate_key, load_key, load_signer, parse_key
+from uavmesh.link.tracker import SeqTracker, Verdict
+from uavmesh.link.uav_session import Backoff, SenderStats, SensorState, UavSession
+
+__all__ = [
+    "MAX_TEXT",
+    "MAX_TYPE",
+    "RECEIVER_FRAMES",
+    "SENDER_FRAMES",
+    "SENSOR_CODES",
+    "AckFrame",
+    "Backoff",
+    "BadFrame",
+    "Clock",
+    "CodeStats",
+    "DataFrame",
+    "Frame",
+    "FrameError",
+    "GroundSession",
+    "HostnameFrame",
+    "LinkEndpoint",
+    "LinkError",
+    "ManualClock",
+    "Outcome",
+    "Reason",
+    "Received",
+    "Registration",
+    "Sample",
+    "SenderStats",
+    "SensorState",
+    "SeqTracker",
+    "SessionError",
+    "Signer",
+    "SigningError",
+    "SourceStats",
+    "SpecFrame",
+    "UavSession",
+    "UnknownHostnameFrame",
+    "UnknownSensorFrame",
+    "Verdict",
+    "decode",
+    "describe",
+    "encode",
+    "format_address",
+    "generate_key",
+    "is_sensor_code",
+    "load_key",
+    "load_signer",
+    "parse_key",
+    "valid_text",
+    "valid_type_name",
+]

@@ -1,0 +1,136 @@
+"""Sequence accounting: drops across wraps, duplicates, late frames, restarts, replay window."""
+
+from __future__ import annotations
+
+import random
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from uavmesh.link import SeqTracker, Verdict
+
+
+def feed(tracker: SeqTracker, indices: list[int], period: float = 0.1) -> list[Verdict]:
+    """Frames with unwrapped ``indices``: seq = index mod 256, GPS time = index * period."""
+    return [tracker.check(i % 256, i * period) for i in indices]
+
+
+def test_in_order_counts_nothing() -> None:
+    tracker = SeqTracker()
+    assert set(feed(tracker, list(range(1000)))) == {Verdict.FRESH}
+    assert (tracker.drops, tracker.duplicates, tracker.late, tracker.resyncs) == (0, 0, 0, 0)
+
+
+def test_gaps_count_across_wraps() -> None:
+    tracker = SeqTracker()
+    kept = [i for i in range(2001) if i % 7 != 1 and i % 100 != 50]  # keeps 0 and 2000
+    feed(tracker, kept)
+    assert kept[0] == 0 and kept[-1] == 2000
+    assert tracker.drops == 2001 - len(kept)
+
+
+def test_longest_exact_gap_is_126_lost() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [250, 250 + 127])  # 126 lost across the wrap
+    assert tracker.drops == 126
+    longer = SeqTracker()
+    feed(longer, [250, 250 + 128])  # seq alone cannot tell this from a restart
+    assert (longer.drops, longer.resyncs) == (0, 1)
+
+
+def test_duplicates_dropped_not_counted_as_drops() -> None:
+    tracker = SeqTracker()
+    verdicts = feed(tracker, [0, 1, 1, 2, 0, 3])
+    assert verdicts.count(Verdict.DUPLICATE) == 2
+    assert (tracker.drops, tracker.duplicates) == (0, 2)
+
+
+def test_late_frame_fills_its_gap() -> None:
+    tracker = SeqTracker()
+    verdicts = feed(tracker, [0, 1, 3, 4, 2, 5])
+    assert verdicts[4] is Verdict.LATE
+    assert (tracker.drops, tracker.late) == (0, 1)
+
+
+def test_late_frame_across_a_wrap() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [253, 254, 256, 257, 255])
+    assert (tracker.drops, tracker.late) == (0, 1)
+
+
+def test_frame_before_the_first_extends_the_span() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [5, 6, 2])  # 3 and 4 are now known missing
+    assert (tracker.drops, tracker.late) == (2, 1)
+    feed(tracker, [3])
+    assert tracker.drops == 1
+
+
+def test_sender_restart_resyncs_without_drops() -> None:
+    tracker = SeqTracker()
+    feed(tracker, list(range(100)))  # seq 99 at t 9.9
+    assert tracker.check(0, 20.0) is Verdict.FRESH  # seq back, time on: restarted
+    assert tracker.check(1, 20.1) is Verdict.FRESH
+    assert (tracker.drops, tracker.resyncs) == (0, 1)
+
+
+def test_expected_restart_rebases_even_when_seq_looks_ahead() -> None:
+    tracker = SeqTracker()
+    feed(tracker, list(range(200)))  # seq 199; a restart at seq 0 looks 57 ahead
+    tracker.expect_restart()
+    tracker.check(0, 100.0)
+    assert (tracker.drops, tracker.resyncs) == (0, 1)
+    tracker.check(2, 100.2)
+    assert tracker.drops == 1
+
+
+def test_strict_mode_refuses_frames_older_than_the_window() -> None:
+    tracker = SeqTracker(replay_window=5.0, strict=True)
+    feed(tracker, list(range(100)))  # up to t = 9.9
+    assert tracker.check(10, 1.0) is Verdict.REPLAYED  # recorded long ago
+    assert tracker.check(99, 99 * 0.1) is Verdict.DUPLICATE  # replayed at once: a duplicate
+    assert tracker.check(100, 10.0) is Verdict.FRESH
+    lax = SeqTracker(replay_window=5.0)
+    feed(lax, list(range(100)))
+    assert lax.check(10, 1.0) is Verdict.LATE  # unsigned: accepted, nothing to tell it by
+
+
+def test_strict_mode_refuses_what_memory_forgot() -> None:
+    tracker = SeqTracker(replay_window=1e9, strict=True, memory=16)
+    feed(tracker, list(range(40)))
+    assert tracker.check(5, 0.5) is Verdict.REPLAYED  # forgotten: cannot prove it fresh
+    assert tracker.check(38, 38 * 0.1) is Verdict.DUPLICATE
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(0, 2**32), st.floats(0, 0.5), st.floats(0, 0.3), st.integers(0, 6),
+    st.integers(1, 600),
+)
+def test_counts_equal_what_a_random_channel_did(
+    seed: int, loss: float, dup: float, depth: int, n: int
+) -> None:
+    """Loss, duplication and reordering (by up to ``depth`` places): drops are exactly the
+    lost frames between the lowest and highest delivered, duplicates exactly the extra copies."""
+    rng = random.Random(seed)
+    arrivals: list[tuple[float, int]] = []
+    lost = set()
+    dups = 0
+    for i in range(n):
+        if rng.random() < loss:
+            lost.add(i)
+            continue
+        copies = 2 if rng.random() < dup else 1
+        dups += copies - 1
+        arrivals += [(i + rng.uniform(0, depth), i) for _ in range(copies)]
+    arrivals.sort()
+    tracker = SeqTracker()
+    verdicts = feed(tracker, [i for _t, i in arrivals])
+    delivered = {i for _t, i in arrivals}
+    if delivered:
+        lo, hi = min(delivered), max(delivered)
+        assert tracker.drops == sum(1 for i in lost if lo < i < hi)
+    assert tracker.duplicates == dups
+    assert verdicts.count(Verdict.DUPLICATE) == dups
+    assert len(verdicts) - dups == len(delivered)
+    assert tracker.resyncs == 0

@@ -1,0 +1,244 @@
+"""The sender role: hostname then specs, back-off, ack-gated data, recovery requests."""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from typing import Any
+
+import pytest
+
+from uavmesh.codec import compile_layout
+from uavmesh.link import (
+    AckFrame,
+    Backoff,
+    DataFrame,
+    FrameError,
+    HostnameFrame,
+    ManualClock,
+    SessionError,
+    Signer,
+    SpecFrame,
+    UavSession,
+    UnknownHostnameFrame,
+    UnknownSensorFrame,
+    decode,
+    encode,
+)
+
+GROUND = 0x0013A200400000FF
+
+
+def session(store: Any, clock: ManualClock, *topics: str, **kwargs: Any) -> UavSession:
+    uav = UavSession("uav1", clock, **kwargs)
+    trailer = uav.trailer
+    types = {"pth": "environ_msgs/msg/Pth", "wind": "environ_msgs/msg/Wind",
+             "gas": "environ_msgs/msg/Gas"}
+    for topic in topics:
+        uav.add_sensor(topic, compile_layout(store, types[topic], uav.max_payload, trailer))
+    return uav
+
+
+def frames(raws: list[bytes]) -> list[Any]:
+    return [decode(raw) for raw in raws]
+
+
+def ack(uav: UavSession, code: int) -> list[bytes]:
+    return uav.receive(GROUND, AckFrame(code).encode())
+
+
+def test_hostname_first_then_one_spec_per_sensor(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth", "wind")
+    sent = frames(uav.poll())
+    assert sent[0] == HostnameFrame("uav1")
+    pth = compile_layout(store, "environ_msgs/msg/Pth", 256)
+    assert sent[1] == SpecFrame(4, "environ_msgs/msg/Pth", "pth", pth.digest)
+    assert isinstance(sent[2], SpecFrame) and sent[2].code == 5 and sent[2].topic == "wind"
+    assert len(sent) == 3
+    assert uav.poll() == []  # nothing again until the back-off expires
+
+
+def test_data_only_after_ack_with_per_code_seq(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth", "wind")
+    uav.poll()
+    payload = bytes(uav.layout(4).size)
+    assert uav.data(4, 10.0, payload) is None
+    ack(uav, 4)
+    assert uav.acked(4) and not uav.acked(5) and not uav.all_acked
+    sent = [decode(uav.data(4, 10.0 + i, payload) or b"") for i in range(300)]
+    assert [f.seq for f in sent] == [i % 256 for i in range(300)]  # type: ignore[union-attr]
+    assert sent[0] == DataFrame(4, 0, 10.0, payload)
+    assert uav.data(5, 10.0, bytes(uav.layout(5).size)) is None
+    ack(uav, 5)
+    assert decode(uav.data(5, 1.0, bytes(16)) or b"").seq == 0  # type: ignore[union-attr]
+    assert uav.all_acked
+    stats = uav.stats()
+    assert (stats.data_sent, stats.gated) == (301, 2)
+
+
+def test_spec_backoff_doubles_to_cap_with_jitter_never_per_sample(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth")
+    times = []
+    payload = bytes(uav.layout(4).size)
+    while clock.now < 60:
+        for raw in uav.poll():
+            if isinstance(decode(raw), SpecFrame):
+                times.append(clock.now)
+        assert uav.data(4, clock.now, payload) is None  # 20 samples a second, all gated
+        clock.advance(0.05)
+    gaps = [b - a for a, b in itertools.pairwise(times)]
+    nominal = [0.5, 1, 2, 4, 8, 8, 8, 8]
+    for gap, expected in zip(gaps, nominal, strict=False):
+        assert 0.8 * expected - 0.05 <= gap <= 1.2 * expected + 0.05
+    assert 8 <= len(times) <= 11  # 1200 samples, about ten specs
+    assert len(set(round(g, 3) for g in gaps[4:])) > 1  # jittered, not in lock-step
+
+
+def test_backoff_is_seeded() -> None:
+    import random
+
+    b = Backoff()
+    assert [b.delay(i, random.Random(3)) for i in range(6)] == [
+        b.delay(i, random.Random(3)) for i in range(6)]
+    assert b.nominal(0) == 0.5 and b.nominal(4) == 8 and b.nominal(10_000) == 8
+    with pytest.raises(SessionError):
+        Backoff(base=0)
+
+
+def test_same_seed_same_schedule(store: Any) -> None:
+    def schedule(seed: int) -> list[float]:
+        clock = ManualClock()
+        uav = session(store, clock, "pth", seed=seed)
+        out = []
+        while clock.now < 30:
+            if uav.poll():
+                out.append(round(clock.now, 2))
+            clock.advance(0.01)
+        return out
+
+    assert schedule(1) == schedule(1)
+    assert schedule(1) != schedule(2)
+
+
+def test_hostname_resent_while_unconfirmed_then_never(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth")
+    hostnames = 0
+    for _ in range(400):  # 4 s, no answer
+        hostnames += sum(isinstance(f, HostnameFrame) for f in frames(uav.poll()))
+        clock.advance(0.01)
+    assert hostnames == 4  # 0, 0.5, 1.5, 3.5 s
+    ack(uav, 4)
+    assert uav.hostname_confirmed
+    clock.advance(100)
+    assert uav.poll() == [] and uav.next_due() is None
+
+
+def test_unknown_sensor_resends_that_spec_and_gates_data(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth", "wind")
+    uav.poll()
+    ack(uav, 4)
+    ack(uav, 5)
+    clock.advance(10)
+    out = frames(uav.receive(GROUND, UnknownSensorFrame(5).encode()))
+    assert [type(f) for f in out] == [SpecFrame] and out[0].code == 5
+    assert uav.data(5, 1.0, bytes(16)) is None and uav.acked(4)
+    assert uav.receive(GROUND, UnknownSensorFrame(5).encode()) == []  # already pending
+    assert uav.receive(GROUND, UnknownSensorFrame(99).encode()) == []  # not ours
+    ack(uav, 5)
+    assert uav.data(5, 1.0, bytes(16)) is not None
+
+
+def test_unknown_hostname_resends_hostname_and_every_spec(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth", "wind")
+    uav.poll()
+    ack(uav, 4)
+    ack(uav, 5)
+    clock.advance(10)
+    out = frames(uav.receive(GROUND, b"3"))
+    assert out[0] == HostnameFrame("uav1")
+    assert {f.code for f in out[1:]} == {4, 5} and len(out) == 3
+    assert not uav.hostname_confirmed and uav.data(4, 1.0, bytes(14)) is None
+    # A burst of '3' (one per in-flight data frame) does not restart the back-off.
+    clock.advance(0.1)
+    for _ in range(20):
+        assert uav.receive(GROUND, b"3") == []
+    ack(uav, 4)
+    assert uav.hostname_confirmed and uav.data(4, 1.0, bytes(14)) is not None
+
+
+def test_peer_filter_and_bad_frames(store: Any) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth", peer=GROUND)
+    uav.poll()
+    assert uav.receive(GROUND + 1, AckFrame(4).encode()) == []
+    assert not uav.acked(4)
+    uav.receive(GROUND, b"\x00garbage")
+    uav.receive(GROUND, b"2,someone")  # a frame for the receiver role
+    stats = uav.stats()
+    assert stats.bad == {"reserved code": 1} and stats.ignored == 2
+
+
+def test_add_sensor_refuses_what_cannot_be_sent(store: Any) -> None:
+    clock = ManualClock()
+    uav = UavSession("uav1", clock, max_payload=40)
+    with pytest.raises(SessionError, match="never transmitted"):
+        uav.add_sensor("s", compile_layout(store, "std_msgs/msg/String", 40))
+    with pytest.raises(SessionError, match="58-byte frames exceed max payload 40"):
+        uav.add_sensor("p", compile_layout(store, "uavmesh_msgs/msg/RollPlan", 256))
+    pth = compile_layout(store, "environ_msgs/msg/Pth", 40)
+    assert uav.add_sensor("pth", pth, code=200) == 200
+    with pytest.raises(SessionError, match="already has code"):
+        uav.add_sensor("pth", pth)
+    with pytest.raises(SessionError, match="not a free sensor code"):
+        uav.add_sensor("pth2", pth, code=200)
+    with pytest.raises(SessionError, match="not a free sensor code"):
+        uav.add_sensor("pth3", pth, code=49)
+    with pytest.raises(SessionError, match="payload of 3 bytes"):
+        uav.data(200, 0.0, b"abc")
+    with pytest.raises(SessionError, match="no sensor"):
+        uav.data(4, 0.0, b"")
+    with pytest.raises(FrameError, match="hostname"):
+        UavSession("bad name", clock)
+
+
+def test_codes_skip_control_bytes(store: Any) -> None:
+    uav = UavSession("uav1", ManualClock())
+    layout = compile_layout(store, "environ_msgs/msg/Gas", 256)
+    codes = [uav.add_sensor(f"t{i}", layout) for i in range(50)]
+    assert 48 not in codes and 51 not in codes and codes[44] == 52
+
+
+def test_signed_session_signs_everything(store: Any) -> None:
+    signer = Signer(bytes(range(32)))
+    with pytest.raises(SessionError, match="own radio address"):
+        UavSession("uav1", ManualClock(), signer=signer)
+    clock = ManualClock()
+    uav = session(store, clock, "pth", signer=signer, address=0x42)
+    assert uav.trailer == 8
+    for raw in uav.poll():
+        assert isinstance(decode(raw, source=0x42, signer=signer), HostnameFrame | SpecFrame)
+    forged = AckFrame(4).encode() + bytes(8)
+    uav.receive(GROUND, forged)
+    assert not uav.acked(4) and uav.stats().bad == {"bad signature": 1}
+    uav.receive(GROUND, encode(AckFrame(4), source=GROUND, signer=signer))
+    assert uav.acked(4)
+
+
+def test_unacked_spec_warns_once(store: Any, caplog: pytest.LogCaptureFixture) -> None:
+    clock = ManualClock()
+    uav = session(store, clock, "pth")
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.uav_session"):
+        while clock.now < 120:
+            uav.poll()
+            clock.advance(0.1)
+    assert caplog.text.count("still unacknowledged") == 1
+
+
+def test_unknown_hostname_class_is_the_3_frame() -> None:
+    assert UnknownHostnameFrame().encode() == b"3"
