@@ -1,0 +1,61 @@
+"""Radio layer: the :class:`Transport` protocol and its implementations.
+
+* :class:`XBeeTransport` — a Digi XBee DigiMesh module on a serial port (digi-xbee);
+* :class:`LoopbackTransport` / :class:`LoopbackNetwork` — in-process, for unit tests;
+* :mod:`uavmesh.radio.emulator` — virtual XBee modules on pseudo-terminals, so the real
+  driver can be developed and tested without radios.
+
+Addresses are :class:`Address` objects (64-bit ints whose ``str()`` is 16 hex digits); every
+API also accepts plain ints. Payloads are opaque bytes: this layer never looks inside them.
+"""
+
+from typing import TYPE_CHECKING, Any
+
+from uavmesh.radio.address import BROADCAST, DIGI_OUI_PREFIX, Address
+from uavmesh.radio.errors import (
+    AtCommandError,
+    DeliveryError,
+    EmulatorError,
+    PayloadTooLargeError,
+    RadioBusyError,
+    RadioError,
+    RadioTimeoutError,
+    RadioUnavailableError,
+    TransportClosedError,
+)
+from uavmesh.radio.loopback import LoopbackNetwork, LoopbackTransport
+from uavmesh.radio.transport import DeliveryStatus, ReceiveCallback, Transport, TransportBase
+
+__all__ = [
+    "BROADCAST",
+    "DIGI_OUI_PREFIX",
+    "Address",
+    "AtCommandError",
+    "DeliveryError",
+    "DeliveryStatus",
+    "EmulatorError",
+    "LoopbackNetwork",
+    "LoopbackTransport",
+    "PayloadTooLargeError",
+    "RadioBusyError",
+    "RadioError",
+    "RadioTimeoutError",
+    "RadioUnavailableError",
+    "ReceiveCallback",
+    "Transport",
+    "TransportBase",
+    "TransportClosedError",
+    "XBeeTransport",
+]
+
+if TYPE_CHECKING:
+    from uavmesh.radio.xbee import XBeeTransport
+
+
+def __getattr__(name: str) -> Any:
+    # digi-xbee is imported only when XBeeTransport is first used.
+    if name == "XBeeTransport":
+        from uavmesh.radio.xbee import XBeeTransport
+
+        return XBeeTransport
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
