@@ -1,0 +1,111 @@
+"""Ground station: receiver, durable time-series store (SQLite, PostgreSQL), queries, live
+feed, link statistics, capture and replay.
+
+- :func:`open_store` (``sqlite:///PATH`` or ``postgresql://...``) -> a :class:`Store`:
+  ``write``, ``query``, ``latest``, ``streams``, ``events``, ``feed`` (live rows).
+- :class:`GroundStation`: a transport in, rows out, ``send()`` for downlink messages.
+- :func:`replay_capture`: ingest a JSON Lines capture exactly as if live.
+- :func:`link_stats`: drops, duplicates, bad frames and delays per UAV and topic.
+
+Names are imported on first use, so ``uavmesh --help`` does not load the store machinery.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from uavmesh.ground.capture import CapturedFrame, CaptureReader, CaptureWriter
+    from uavmesh.ground.errors import (
+        ExportError,
+        GroundConfigError,
+        GroundError,
+        PostgresUnavailableError,
+        StationError,
+        StoreError,
+        StoreMissingError,
+        StoreUrlError,
+    )
+    from uavmesh.ground.export import export_csv, export_mcap
+    from uavmesh.ground.feed import Feed, LiveRows, Subscription
+    from uavmesh.ground.ingest import Ingestor
+    from uavmesh.ground.pgtemp import TempPostgres
+    from uavmesh.ground.replay import ReplayResult, replay_capture
+    from uavmesh.ground.schema import EventKind, LinkEvent, Row, Sample, StreamInfo
+    from uavmesh.ground.station import GroundStation, StationStatus
+    from uavmesh.ground.stats import LinkStats, count_drops, link_stats, plot_delay_map
+    from uavmesh.ground.store import DEFAULT_URL, SqlStore, Store, open_store
+    from uavmesh.ground.writer import BatchWriter, Commit
+
+_WHERE = {
+    "CapturedFrame": "capture", "CaptureReader": "capture", "CaptureWriter": "capture",
+    "ExportError": "errors", "GroundConfigError": "errors", "GroundError": "errors",
+    "PostgresUnavailableError": "errors", "StationError": "errors", "StoreError": "errors",
+    "StoreMissingError": "errors", "StoreUrlError": "errors",
+    "export_csv": "export", "export_mcap": "export",
+    "Feed": "feed", "LiveRows": "feed", "Subscription": "feed",
+    "Ingestor": "ingest",
+    "TempPostgres": "pgtemp",
+    "ReplayResult": "replay", "replay_capture": "replay",
+    "EventKind": "schema", "LinkEvent": "schema", "Row": "schema", "Sample": "schema",
+    "StreamInfo": "schema",
+    "GroundStation": "station", "StationStatus": "station",
+    "LinkStats": "stats", "count_drops": "stats", "link_stats": "stats",
+    "plot_delay_map": "stats",
+    "DEFAULT_URL": "store", "SqlStore": "store", "Store": "store", "open_store": "store",
+    "BatchWriter": "writer", "Commit": "writer",
+}
+
+__all__ = [
+    "DEFAULT_URL",
+    "BatchWriter",
+    "CaptureReader",
+    "CaptureWriter",
+    "CapturedFrame",
+    "Commit",
+    "EventKind",
+    "ExportError",
+    "Feed",
+    "GroundConfigError",
+    "GroundError",
+    "GroundStation",
+    "Ingestor",
+    "LinkEvent",
+    "LinkStats",
+    "LiveRows",
+    "PostgresUnavailableError",
+    "ReplayResult",
+    "Row",
+    "Sample",
+    "SqlStore",
+    "StationError",
+    "StationStatus",
+    "Store",
+    "StoreError",
+    "StoreMissingError",
+    "StoreUrlError",
+    "StreamInfo",
+    "Subscription",
+    "TempPostgres",
+    "count_drops",
+    "export_csv",
+    "export_mcap",
+    "link_stats",
+    "open_store",
+    "plot_delay_map",
+    "replay_capture",
+]
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

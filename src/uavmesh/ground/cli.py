@@ -1,0 +1,180 @@
+"""Commands of the ground station: ``ground``, ``query``, ``link-stats``, ``export``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+EXIT_USAGE = 2
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    _register_ground(subparsers)
+    _register_query(subparsers)
+    _register_link_stats(subparsers)
+    _register_export(subparsers)
+
+
+def _db_option(parser: argparse.ArgumentParser, required: bool = False) -> None:
+    parser.add_argument(
+        "--db", required=required, metavar="URL",
+        help="store URL: sqlite:///PATH (default ./uavmesh.sqlite) or postgresql://...",
+    )
+
+
+def _msg_path_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--msg-path", type=Path, action="append", default=[], metavar="DIR",
+        help="extra directory of <pkg>/msg/<Type>.msg files (repeatable)",
+    )
+
+
+def _register_ground(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "ground", help="run the ground station (live from the radio, or replay a capture)",
+        description="Receive frames from the mesh, decode them and store one row per sample. "
+        "With --replay, ingest a JSON Lines capture at full speed, exactly as if live.",
+    )
+    parser.add_argument("--config", type=Path, metavar="FILE", help="ground.toml")
+    parser.add_argument("--replay", type=Path, metavar="CAPTURE", help="ingest this capture")
+    _db_option(parser)
+    parser.add_argument("--capture", type=Path, metavar="FILE",
+                        help="record every received frame here (overrides capture.path)")
+    parser.add_argument("--max-payload", type=int, default=256, metavar="N",
+                        help="radio payload limit of the capture's radios (replay; default 256)")
+    _msg_path_option(parser)
+    parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.set_defaults(handler=run_ground)
+
+
+def _register_query(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "query", help="print stored samples", description="Print stored rows by UAV, topic "
+        "and time range (GPS seconds, inclusive), ordered by sample time.",
+    )
+    _db_option(parser)
+    parser.add_argument("--uav", metavar="U")
+    parser.add_argument("--topic", metavar="T")
+    parser.add_argument("--since", type=float, metavar="S", help="GPS time, seconds")
+    parser.add_argument("--until", type=float, metavar="S", help="GPS time, seconds")
+    parser.add_argument("--latest", action="store_true", help="only the newest row per stream")
+    parser.add_argument("--limit", type=int, metavar="N")
+    fmt = parser.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="a JSON array of objects")
+    fmt.add_argument("--csv", action="store_true", help="CSV with a header line")
+    parser.set_defaults(handler=run_query)
+
+
+def _register_link_stats(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "link-stats", help="drops, duplicates, bad frames and delays per UAV and topic",
+        description="Link statistics from the store: per (uav, topic) and per UAV (topic '*').",
+    )
+    _db_option(parser)
+    parser.add_argument("--json", action="store_true", help="a JSON array of objects")
+    parser.add_argument("--plot", type=Path, metavar="FILE.png",
+                        help="save the delay map (NavSatFix positions coloured by delay)")
+    parser.set_defaults(handler=run_link_stats)
+
+
+def _register_export(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "export", help="export stored rows to MCAP (Foxglove) or CSV",
+        description="Export every stream: --mcap writes ROS 2 CDR messages with their "
+        "definitions; --csv writes one file per stream into DIR.",
+    )
+    _db_option(parser)
+    out = parser.add_mutually_exclusive_group(required=True)
+    out.add_argument("--mcap", type=Path, metavar="FILE")
+    out.add_argument("--csv", type=Path, metavar="DIR")
+    _msg_path_option(parser)
+    parser.set_defaults(handler=run_export)
+
+
+def _open_for_reading(url: str | None) -> Any:
+    from uavmesh.ground.store import open_store
+
+    return open_store(url, create=False)
+
+
+def _usage_error(command: str, message: str) -> int:
+    print(f"uavmesh {command}: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def run_ground(args: argparse.Namespace) -> int:
+    from uavmesh.ground.errors import GroundConfigError
+    from uavmesh.ground.runner import run_live, run_replay
+
+    try:
+        if args.replay is not None:
+            return run_replay(args)
+        if args.config is None:
+            return _usage_error("ground", "give --config ground.toml (live) or --replay CAPTURE")
+        return run_live(args)
+    except GroundConfigError as exc:
+        where = f"{args.config}: " if args.config is not None else ""
+        return _usage_error("ground", f"{where}{exc}")
+
+
+def run_query(args: argparse.Namespace) -> int:
+    from uavmesh.ground.errors import StoreUrlError
+    from uavmesh.ground.output import print_rows
+
+    try:
+        store = _open_for_reading(args.db)
+    except StoreUrlError as exc:
+        return _usage_error("query", str(exc))
+    with store:
+        if args.latest:
+            rows = iter(store.latest(uav=args.uav, topic=args.topic))
+        else:
+            rows = store.iter_query(uav=args.uav, topic=args.topic, since=args.since,
+                                    until=args.until, limit=args.limit)
+        fmt = "json" if args.json else "csv" if args.csv else "text"
+        print_rows(rows, fmt, sys.stdout)
+    return 0
+
+
+def run_link_stats(args: argparse.Namespace) -> int:
+    import json
+
+    from uavmesh.ground.errors import StoreUrlError
+    from uavmesh.ground.output import json_safe
+    from uavmesh.ground.stats import format_table, link_stats, plot_delay_map
+
+    try:
+        store = _open_for_reading(args.db)
+    except StoreUrlError as exc:
+        return _usage_error("link-stats", str(exc))
+    with store:
+        lines = link_stats(store)
+        if args.json:
+            print(json.dumps([json_safe(line.as_dict()) for line in lines], indent=1))
+        else:
+            print(format_table(lines))
+        if args.plot is not None:
+            points = plot_delay_map(store, str(args.plot))
+            print(f"delay map of {points} fixes -> {args.plot}", file=sys.stderr)
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from uavmesh.ground.errors import StoreUrlError
+    from uavmesh.ground.export import export_csv, export_mcap
+    from uavmesh.msgs import load_store
+
+    try:
+        store = _open_for_reading(args.db)
+    except StoreUrlError as exc:
+        return _usage_error("export", str(exc))
+    with store:
+        if args.mcap is not None:
+            count = export_mcap(store, args.mcap, load_store(args.msg_path))
+            print(f"{count} messages -> {args.mcap}", file=sys.stderr)
+        else:
+            paths = export_csv(store, args.csv)
+            print(f"{len(paths)} CSV files -> {args.csv}", file=sys.stderr)
+    return 0

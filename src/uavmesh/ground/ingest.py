@@ -1,0 +1,107 @@
+"""The ingest pipeline shared by the live station and replay: frame -> session -> store.
+
+:meth:`Ingestor.receive` records the frame in the capture (if any), runs it through the link
+endpoint (ground session plus downlink senders), queues the sample or link event for the
+batch writer and returns link's :class:`~uavmesh.link.ground_session.Received`, whose
+``replies`` the caller sends back (live) or discards (replay).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from collections import Counter
+
+from uavmesh.ground.capture import CaptureWriter
+from uavmesh.ground.schema import EventKind, LinkEvent, Sample
+from uavmesh.ground.writer import BatchWriter
+from uavmesh.link.endpoint import LinkEndpoint
+from uavmesh.link.frames import BadFrame, DataFrame, SpecFrame, format_address
+from uavmesh.link.ground_session import GroundSession, Outcome, Received
+
+log = logging.getLogger(__name__)
+
+_EVENT_OF: dict[Outcome, str] = {
+    Outcome.DUPLICATE: EventKind.DUPLICATE,
+    Outcome.BAD: EventKind.BAD_FRAME,
+    Outcome.UNKNOWN_CODE: EventKind.UNKNOWN_CODE,
+    Outcome.UNKNOWN_SOURCE: EventKind.UNKNOWN_HOST,
+    Outcome.REFUSED: EventKind.REFUSED,
+}
+
+
+class Ingestor:
+    """Feeds received frames through the link and into the batch writer (one thread)."""
+
+    def __init__(
+        self, endpoint: LinkEndpoint, writer: BatchWriter, *, capture: CaptureWriter | None = None
+    ) -> None:
+        if endpoint.receiver is None:
+            raise ValueError("the ingest endpoint needs a GroundSession receiver")
+        self.endpoint = endpoint
+        self.session: GroundSession = endpoint.receiver
+        self.writer = writer
+        self.capture = capture
+        if capture is not None:  # the capture reaches the OS with every batch
+            writer.on_handoff = capture.flush
+        self._other: Counter[str] = Counter()  # outcomes other than samples
+        self.frames = 0
+        self.samples = 0
+
+    def receive(self, source: int, raw: bytes, t_rx: float) -> Received:
+        """One received payload (``t_rx``: its GPS receive time); the replies are the caller's."""
+        if self.capture is not None:
+            self.capture.write(t_rx, source, raw)
+        self.frames += 1
+        result = self.endpoint.receive(source, raw, t_rx)
+        sample = result.sample
+        if sample is not None:  # the hot path: keep it lean
+            self.samples += 1
+            layout = sample.layout
+            self.writer.add(Sample(layout, sample.hostname, sample.topic, sample.gps_time,
+                                   sample.rx_time, sample.seq,
+                                   layout.unpack_values(sample.payload)))
+            return result
+        self._other[result.outcome] += 1
+        if result.outcome in _EVENT_OF:
+            self.writer.add_event(self._event(source, raw, t_rx, result))
+        else:
+            self.writer.poll()
+        return result
+
+    @property
+    def outcomes(self) -> Counter[str]:
+        """How many received frames had each :class:`~uavmesh.link.Outcome`."""
+        counts = Counter({str(k): v for k, v in self._other.items()})
+        if self.samples:
+            counts[str(Outcome.SAMPLE)] = self.samples
+        return counts
+
+    def _event(self, source: int, raw: bytes, t_rx: float, result: Received) -> LinkEvent:
+        kind = _EVENT_OF[result.outcome]
+        frame = result.frame
+        uav = self.session.hostname(source) or format_address(source)
+        if isinstance(frame, BadFrame):
+            tag = hashlib.blake2b(raw, digest_size=4).hexdigest()
+            return LinkEvent(kind, t_rx, uav, detail=f"{frame} [{tag}]")
+        if isinstance(frame, DataFrame):
+            registration = self.session.registrations(source).get(frame.code)
+            topic = registration.topic if registration is not None else "*"
+            detail = "" if registration is not None else f"code {frame.code}"
+            return LinkEvent(kind, t_rx, uav, topic, frame.seq, frame.gps_time, detail)
+        if isinstance(frame, SpecFrame):
+            return LinkEvent(kind, t_rx, uav, frame.topic,
+                             detail=f"{frame.type_name} {frame.digest_hex} code {frame.code}")
+        return LinkEvent(kind, t_rx, uav, detail=frame.kind)
+
+    def poll(self) -> None:
+        """Commit the pending batch if it is due."""
+        self.writer.poll()
+
+    def close(self) -> None:
+        """Commit what is pending and close the capture."""
+        try:
+            self.writer.close()
+        finally:
+            if self.capture is not None:
+                self.capture.close()

@@ -1,0 +1,119 @@
+"""What ``uavmesh ground`` runs: the live station on an XBee radio, or a capture replay."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from uavmesh.ground.config import GroundConfig, load_config, load_signing_key
+from uavmesh.ground.errors import GroundConfigError
+from uavmesh.ground.store import SqlStore, open_store
+
+log = logging.getLogger(__name__)
+
+STATUS_INTERVAL_S = 1.0
+PLAIN_STATUS_EVERY = 10
+"""Without a terminal, one status line every this many intervals."""
+
+
+def _config(args: argparse.Namespace) -> GroundConfig:
+    return load_config(args.config) if args.config is not None else GroundConfig()
+
+
+def _open(config: GroundConfig, db: str | None) -> SqlStore:
+    url = db or config.store.db
+    sqlite = not url.startswith(("postgresql://", "postgres://"))
+    return open_store(url, synchronous=config.store.synchronous if sqlite else None,
+                      password=None if sqlite else config.db_password())
+
+
+def _signer(config: GroundConfig) -> Any:
+    from uavmesh.link.signing import Signer
+
+    key = load_signing_key(config.signing.key_file)
+    return Signer(key) if key is not None else None
+
+
+def _typestore(args: argparse.Namespace, config: GroundConfig) -> Any:
+    from uavmesh.msgs import load_store
+
+    return load_store([*config.messages.paths, *args.msg_path])
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """``uavmesh ground --replay CAPTURE``: ingest at full speed, print one summary line."""
+    from uavmesh.ground.replay import replay_capture
+
+    config = _config(args)
+    if not args.replay.is_file():
+        raise GroundConfigError("--replay", f"{args.replay}: no such capture file")
+    signer, typestore = _signer(config), _typestore(args, config)
+    with _open(config, args.db) as store:
+        result = replay_capture(args.replay, store, typestore, signer=signer,
+                                max_payload=args.max_payload)
+        print(f"replayed {result.frames} frames ({result.samples} samples,"
+              f" {result.bad_lines} bad lines) into {store.url} in {result.seconds:.2f} s:"
+              f" {result.frames_per_second:.0f} frames/s, {result.commits} commits")
+    return 0
+
+
+@contextmanager
+def _stop_on_signals() -> Iterator[threading.Event]:
+    stop = threading.Event()
+
+    def handler(_signum: int, _frame: Any) -> None:
+        stop.set()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM."""
+    from uavmesh.ground.station import GroundStation
+    from uavmesh.radio import XBeeTransport
+
+    config = _config(args)
+    if config.radio is None:
+        raise GroundConfigError("radio", "required key is missing (radio.port) for live mode")
+    signer, typestore = _signer(config), _typestore(args, config)
+    capture: Path | None = args.capture or config.capture.path
+    with _open(config, args.db) as store, \
+            XBeeTransport(config.radio.port, config.radio.baud) as transport, \
+            GroundStation(transport, store, typestore, signer=signer, capture=capture) as station, \
+            _stop_on_signals() as stop:
+        log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,
+                 store.url, capture or "off")
+        _status_loop(station, stop, quiet=args.quiet)
+    return 0
+
+
+def _status_loop(station: Any, stop: threading.Event, *, quiet: bool) -> None:
+    tty = sys.stdout.isatty()
+    tick = 0
+    try:
+        while not stop.wait(STATUS_INTERVAL_S):
+            tick += 1
+            if quiet:
+                continue
+            line = station.status().line()
+            if tty:
+                sys.stdout.write("\r\x1b[2K" + line)
+                sys.stdout.flush()
+            elif tick % PLAIN_STATUS_EVERY == 0:
+                print(line, flush=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if tty and not quiet:
+            sys.stdout.write("\n")
