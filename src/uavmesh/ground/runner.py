@@ -15,6 +15,7 @@ from typing import Any
 from uavmesh.ground.config import GroundConfig, load_config, load_signing_key
 from uavmesh.ground.errors import GroundConfigError
 from uavmesh.ground.store import SqlStore, open_store
+from uavmesh.timescale import unix_to_gps
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +91,9 @@ def run_live(args: argparse.Namespace) -> int:
     capture: Path | None = args.capture or config.capture.path
     with _open(config, args.db) as store, \
             XBeeTransport(config.radio.port, config.radio.baud) as transport, \
-            GroundStation(transport, store, typestore, signer=signer, capture=capture) as station, \
+            GroundStation(
+                transport, store, typestore, signer=signer, capture=capture, to_gps=unix_to_gps
+            ) as station, \
             _stop_on_signals() as stop:
         log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,
                  store.url, capture or "off")

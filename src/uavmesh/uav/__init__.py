@@ -1,0 +1,94 @@
+"""On-board runtime: the Sensor API, message buses, transmitter, flight log and GPS time.
+
+A lab engineer writes a sensor like a ROS 2 publisher (:class:`Sensor`); the node
+(:class:`UavNode`) discovers its publishers, compiles layouts, assigns codes, runs the link
+handshake, converts sample times to GPS time, sends through the radio and logs every message
+to MCAP. Heavy optional parts load lazily: :class:`~uavmesh.uav.dds.DdsBus` (Cyclone DDS) and
+the simulation (:mod:`uavmesh.uav.simsensors`, :mod:`uavmesh.uav.simflight`).
+"""
+
+from uavmesh.uav.bus import Bus, BusMessage, InProcessBus, PublisherInfo, Subscription
+from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
+from uavmesh.uav.codes import CodeTable
+from uavmesh.uav.config import (
+    NodeConfig,
+    SensorConfig,
+    SimConfig,
+    StrictSensorConfig,
+    load_config,
+    parse_config,
+)
+from uavmesh.uav.errors import (
+    BusError,
+    CodeTableError,
+    FlightLogError,
+    NewSensorError,
+    NoGpsFixError,
+    PublishError,
+    SensorLoadError,
+    TopicNameError,
+    TransmitterError,
+    UavConfigError,
+    UavError,
+)
+from uavmesh.uav.executor import Executor, Timer
+from uavmesh.uav.flightlog import FlightLog
+from uavmesh.uav.gpstime import GpsTime, TimeReference, gps_to_unix, unix_to_gps
+from uavmesh.uav.messages import new_message, stamped
+from uavmesh.uav.node import UavNode, step_nodes
+from uavmesh.uav.queues import TopicQueue
+from uavmesh.uav.registry import BUILTIN_SENSORS, SensorSpec, resolve_kind, resolve_sensors
+from uavmesh.uav.sensor import Publisher, Sensor, SensorContext, SensorRunner
+from uavmesh.uav.transmitter import Transmitter, TransmitterStats
+
+__all__ = [
+    "BUILTIN_SENSORS",
+    "Bus",
+    "BusError",
+    "BusMessage",
+    "Clock",
+    "CodeTable",
+    "CodeTableError",
+    "Executor",
+    "FlightLog",
+    "FlightLogError",
+    "GpsTime",
+    "InProcessBus",
+    "ManualClock",
+    "NewSensorError",
+    "NoGpsFixError",
+    "NodeConfig",
+    "PublishError",
+    "Publisher",
+    "PublisherInfo",
+    "ScaledClock",
+    "Sensor",
+    "SensorConfig",
+    "SensorContext",
+    "SensorLoadError",
+    "SensorRunner",
+    "SensorSpec",
+    "SimConfig",
+    "StrictSensorConfig",
+    "Subscription",
+    "SystemClock",
+    "TimeReference",
+    "Timer",
+    "TopicNameError",
+    "TopicQueue",
+    "Transmitter",
+    "TransmitterError",
+    "TransmitterStats",
+    "UavConfigError",
+    "UavError",
+    "UavNode",
+    "gps_to_unix",
+    "load_config",
+    "new_message",
+    "parse_config",
+    "resolve_kind",
+    "resolve_sensors",
+    "stamped",
+    "step_nodes",
+    "unix_to_gps",
+]

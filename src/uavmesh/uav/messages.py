@@ -1,0 +1,127 @@
+"""Build rosbags message instances with defaults, and read or set their stamps."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from rosbags.typesys.base import Nodetype
+from rosbags.typesys.store import Typestore
+
+from uavmesh.codec import STRUCT_CODES
+from uavmesh.uav.errors import PublishError
+
+HEADER_TYPE = "std_msgs/msg/Header"
+TIME_TYPE = "builtin_interfaces/msg/Time"
+TIME_REFERENCE_TYPE = "sensor_msgs/msg/TimeReference"
+
+_NUMPY = {
+    "bool": np.bool_,
+    "byte": np.uint8,
+    "octet": np.uint8,
+    "char": np.uint8,
+    "uint8": np.uint8,
+    "int8": np.int8,
+    "int16": np.int16,
+    "uint16": np.uint16,
+    "int32": np.int32,
+    "uint32": np.uint32,
+    "int64": np.int64,
+    "uint64": np.uint64,
+    "float32": np.float32,
+    "float64": np.float64,
+}
+
+
+def split_time(seconds: float) -> tuple[int, int]:
+    """``(sec, nanosec)`` of a time in seconds, ``0 <= nanosec < 1e9``."""
+    sec = math.floor(seconds)
+    nsec = round((seconds - sec) * 1e9)
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return int(sec), int(nsec)
+
+
+def time_msg(store: Typestore, seconds: float) -> Any:
+    """A ``builtin_interfaces/msg/Time`` for ``seconds``."""
+    sec, nsec = split_time(seconds)
+    return store.types[TIME_TYPE](sec=sec, nanosec=nsec)
+
+
+def time_seconds(stamp: Any) -> float:
+    """Seconds of a ``builtin_interfaces/msg/Time``."""
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+def has_header(store: Typestore, type_name: str) -> bool:
+    """Whether ``type_name``'s first field is a ``std_msgs/Header header`` (DESIGN §1)."""
+    fields = store.fielddefs[type_name][1]
+    return any(
+        name == "header" and node == Nodetype.NAME and detail == HEADER_TYPE
+        for name, (node, detail) in fields
+    )
+
+
+def header_stamp(msg: Any) -> float | None:
+    """The header stamp of ``msg`` in seconds, or None without a header or with a zero stamp."""
+    header = getattr(msg, "header", None)
+    stamp = getattr(header, "stamp", None)
+    if stamp is None:
+        return None
+    seconds = time_seconds(stamp)
+    return seconds if seconds != 0.0 else None
+
+
+def _default(store: Typestore, desc: tuple[Any, Any]) -> Any:
+    node, detail = desc
+    if node == Nodetype.BASE:
+        base = detail[0]
+        if base in ("string", "wstring"):
+            return ""
+        if base == "bool":
+            return False
+        return 0.0 if base.startswith("float") else 0
+    if node == Nodetype.NAME:
+        return new_message(store, detail)
+    (inner_node, inner_detail), length = detail
+    count = length if node == Nodetype.ARRAY else 0
+    if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
+        return np.zeros(count, dtype=_NUMPY[inner_detail[0]])
+    return [_default(store, (inner_node, inner_detail)) for _ in range(count)]
+
+
+def _coerce(store: Typestore, desc: tuple[Any, Any], value: Any) -> Any:
+    """Lists for primitive arrays become numpy arrays of the field's dtype."""
+    node, detail = desc
+    if node in (Nodetype.ARRAY, Nodetype.SEQUENCE) and not isinstance(value, np.ndarray):
+        inner_node, inner_detail = detail[0]
+        if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
+            return np.asarray(value, dtype=_NUMPY[inner_detail[0]])
+    return value
+
+
+def new_message(store: Typestore, type_name: str, **fields: Any) -> Any:
+    """An instance of ``type_name`` with ``fields`` set and every other field at its default.
+
+    Primitive-array fields accept lists. Unknown field names raise :class:`PublishError`.
+    """
+    try:
+        fielddefs = dict(store.fielddefs[type_name][1])
+    except KeyError as exc:
+        raise PublishError(f"unknown message type {type_name!r}") from exc
+    unknown = set(fields) - set(fielddefs)
+    if unknown:
+        raise PublishError(f"{type_name} has no field(s) {', '.join(sorted(unknown))}")
+    values = {
+        name: _coerce(store, desc, fields[name]) if name in fields else _default(store, desc)
+        for name, desc in fielddefs.items()
+    }
+    return store.types[type_name](**values)
+
+
+def stamped(store: Typestore, type_name: str, stamp: float, **fields: Any) -> Any:
+    """:func:`new_message` with ``header.stamp`` = ``stamp`` unless a header is given."""
+    if "header" not in fields and has_header(store, type_name):
+        fields["header"] = store.types[HEADER_TYPE](stamp=time_msg(store, stamp), frame_id="")
+    return new_message(store, type_name, **fields)

@@ -1,0 +1,200 @@
+"""A simulated flight: the Dubins aircraft of the planner, flown on the node's clock.
+
+The aircraft model is :class:`uavmesh.plan.aircraft.Aircraft` (the planner's own kinematics,
+so a plan flies as the planner predicted it); this module is the only place in ``uav`` that
+imports ``plan``. Without a plan the aircraft holds a fixed loiter roll. Uplinked
+``uavmesh_msgs/msg/RollPlan`` messages (``header.stamp``: GPS time at which ``roll[0]``
+starts; each roll held ``dt`` seconds) replace the loiter while they last; a newer plan
+overrides an older one from its start on.
+
+Positions are map cells (1 cell = 10 m), ``x`` east and ``y`` north; :attr:`SimFlight.cell`
+is the cell the aircraft is in. The flight advances lazily to the clock's time in fixed steps
+of ``dt`` whenever it is read, so sensors and the lock-step runner see the same trajectory.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from uavmesh.plan.aircraft import Aircraft
+from uavmesh.uav.bus import Bus, BusMessage, Subscription
+from uavmesh.uav.clock import Clock
+from uavmesh.uav.gpstime import unix_to_gps
+from uavmesh.uav.messages import time_seconds
+
+log = logging.getLogger(__name__)
+
+ROLL_PLAN_TYPE = "uavmesh_msgs/msg/RollPlan"
+MAX_ROLL = math.radians(40.0)
+CELL_M = 10.0
+_TIME_EPS = 1e-6
+"""Seconds of slack when comparing step times (Unix-epoch floats carry ~2e-7 s of rounding)."""
+
+
+@dataclass(frozen=True)
+class FlightState:
+    """The aircraft at system time ``time``: cells, heading (rad), roll (rad)."""
+
+    time: float
+    x: float
+    y: float
+    psi: float
+    roll: float
+
+    @property
+    def cell(self) -> tuple[int, int]:
+        return round(self.x), round(self.y)
+
+    @property
+    def position_m(self) -> tuple[float, float]:
+        """Metres east and north of the map origin."""
+        return self.x * CELL_M, self.y * CELL_M
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Roll commands from GPS time ``start``, each held ``dt`` seconds."""
+
+    start: float
+    dt: float
+    rolls: tuple[float, ...]
+    round_id: int = 0
+
+    @property
+    def end(self) -> float:
+        return self.start + self.dt * len(self.rolls)
+
+    def roll_at(self, gps_time: float) -> float | None:
+        if not self.start <= gps_time < self.end:
+            return None
+        return self.rolls[min(int((gps_time - self.start) / self.dt), len(self.rolls) - 1)]
+
+    @classmethod
+    def from_msg(cls, msg: Any) -> Plan:
+        """From a ``uavmesh_msgs/msg/RollPlan``."""
+        rolls = tuple(float(r) for r in np.asarray(msg.roll, dtype=np.float64))
+        return cls(time_seconds(msg.header.stamp), float(msg.dt), rolls, int(msg.round_id))
+
+
+class SimFlight:
+    """One simulated aircraft flying on ``clock``. Thread-safe."""
+
+    def __init__(
+        self,
+        clock: Clock,
+        start: Sequence[float] = (20.0, 20.0, 0.0),
+        *,
+        dt: float = 0.2,
+        loiter_roll: float = math.radians(20.0),
+        map_size: tuple[int, int] = (100, 50),
+        speed: float = 2.0,
+        gravity: float = 9.81,
+        gps_time: Callable[[float], float] = unix_to_gps,
+        history: int = 100_000,
+    ) -> None:
+        if not dt > 0:
+            raise ValueError("the flight's time step must be > 0")
+        self.clock = clock
+        self.dt = dt
+        self.loiter_roll = float(np.clip(loiter_roll, -MAX_ROLL, MAX_ROLL))
+        self.map_size = map_size
+        self.gps_time = gps_time
+        self.aircraft = Aircraft(float(start[0]), float(start[1]), float(start[2]), speed, gravity)
+        self._t0 = clock.now()
+        self._steps = 0
+        self._time = self._t0
+        self._roll = self.loiter_roll
+        self._plans: list[Plan] = []
+        self._lock = threading.RLock()
+        self._subscription: Subscription | None = None
+        self.trajectory: deque[FlightState] = deque(maxlen=history)
+        self.plans_received = 0
+        self.left_map_at: float | None = None
+        self.trajectory.append(self._state())
+
+    # -- plans ---------------------------------------------------------------------------------
+
+    def apply_plan(self, plan: Plan | Any) -> None:
+        """Fly ``plan`` (a :class:`Plan` or a ``RollPlan`` message) from its start time."""
+        if not isinstance(plan, Plan):
+            plan = Plan.from_msg(plan)
+        if not plan.rolls or not plan.dt > 0:
+            log.warning("ignoring an empty roll plan (round %d)", plan.round_id)
+            return
+        with self._lock:
+            self.advance()
+            self._plans = [p for p in self._plans if p.end > plan.start] + [plan]
+            self.plans_received += 1
+        log.debug(
+            "plan of round %d: %d rolls from GPS %.3f", plan.round_id, len(plan.rolls), plan.start
+        )
+
+    def attach(self, bus: Bus) -> None:
+        """Fly every ``RollPlan`` published on ``bus`` (whatever its topic)."""
+
+        def on_plan(message: BusMessage) -> None:
+            self.apply_plan(message.msg)
+
+        self._subscription = bus.subscribe(None, on_plan, ROLL_PLAN_TYPE)
+
+    def detach(self) -> None:
+        if self._subscription is not None:
+            self._subscription.close()
+            self._subscription = None
+
+    def _roll_for(self, system_time: float) -> float:
+        gps = self.gps_time(system_time)
+        for plan in reversed(self._plans):
+            roll = plan.roll_at(gps)
+            if roll is not None:
+                return float(np.clip(roll, -MAX_ROLL, MAX_ROLL))
+        return self.loiter_roll
+
+    # -- flying ------------------------------------------------------------------------------
+
+    def advance(self, until: float | None = None) -> FlightState:
+        """Fly up to ``until`` (default: the clock's now) in steps of ``dt``; the current state."""
+        target = self.clock.now() if until is None else until
+        with self._lock:
+            while self._t0 + (self._steps + 1) * self.dt <= target + _TIME_EPS:
+                self._step()
+            return self._state()
+
+    def _step(self) -> None:
+        self._roll = self._roll_for(self._time)
+        self.aircraft.step(self._roll, self.dt)
+        self._steps += 1
+        self._time = self._t0 + self._steps * self.dt
+        state = self._state()
+        self.trajectory.append(state)
+        if self.left_map_at is None and not self.aircraft.on_map(self.map_size):
+            self.left_map_at = self._time
+            log.warning(
+                "simulated aircraft left the %dx%d map at cell %s", *self.map_size, state.cell
+            )
+        self._plans = [p for p in self._plans if p.end > self.gps_time(self._time)]
+
+    def _state(self) -> FlightState:
+        a = self.aircraft
+        return FlightState(self._time, a.x, a.y, a.psi, self._roll)
+
+    @property
+    def state(self) -> FlightState:
+        """The state at the clock's now (flying there first)."""
+        return self.advance()
+
+    @property
+    def cell(self) -> tuple[int, int]:
+        return self.state.cell
+
+    @property
+    def on_map(self) -> bool:
+        return self.aircraft.on_map(self.map_size)
