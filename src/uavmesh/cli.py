@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "uavmesh.uav.cli",
     "uavmesh.ground.cli",
     "uavmesh.plan.cli",
+    "uavmesh.plan.train_cli",
     "uavmesh.mission.cli",
 )
 

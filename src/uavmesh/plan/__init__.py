@@ -1,0 +1,121 @@
+"""The planner's exploration POMDP, baselines and evaluation (DESIGN §6).
+
+Importing this package registers ``uavmesh/Exploration-v0`` with Gymnasium. Heavier parts
+(the PettingZoo env, the evaluation) load on first use.
+
+* :class:`Preset`, :data:`UAVMESH`, :data:`THESIS_2022`, :func:`get_preset` -- the numbers.
+* :class:`Aircraft` -- fixed-wing kinematics; :class:`BeliefMap` -- confidence map,
+  footprint update, decay, entropy, gain.
+* :class:`ExplorationSim` -- n UAVs over one shared belief (the dynamics everything uses).
+* :class:`ExplorationEnv` (``uavmesh/Exploration-v0``), :class:`MultiExplorationEnv`
+  (PettingZoo AEC).
+* :class:`Policy`, :class:`PolicyContext`, :class:`GreedyPolicy`, :class:`LawnmowerPolicy`,
+  :class:`RandomPolicy`, :func:`make_policy`; :class:`Planner`, :class:`IndependentPlanner`.
+* :func:`evaluate`, :func:`run_episode`, :class:`EvalResult`, :func:`fit_wind` (GP).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+import gymnasium
+
+from uavmesh.plan.aircraft import Aircraft, cell_of, on_map, wrap_angle
+from uavmesh.plan.belief import BeliefMap, binary_entropy, footprint_variances
+from uavmesh.plan.env import ENV_ID, ExplorationEnv, make_preset
+from uavmesh.plan.errors import (
+    EpisodeOverError,
+    PlanError,
+    PolicyError,
+    PresetError,
+    StateError,
+)
+from uavmesh.plan.policies import (
+    BASELINES,
+    GREEDY_ROLLS,
+    GreedyPolicy,
+    IndependentPlanner,
+    LawnmowerPolicy,
+    Planner,
+    Policy,
+    PolicyContext,
+    RandomPolicy,
+    ValuePolicy,
+    make_policy,
+)
+from uavmesh.plan.presets import PRESETS, THESIS_2022, UAVMESH, Preset, get_preset
+from uavmesh.plan.sim import ExplorationSim, Measurement, Observation, StepOutcome
+
+if TYPE_CHECKING:
+    from uavmesh.plan.evaluation import EpisodeResult, EvalResult, evaluate, run_episode
+    from uavmesh.plan.multi import MultiExplorationEnv
+    from uavmesh.plan.wind_estimate import fit_wind, wind_rmse
+
+__all__ = [
+    "BASELINES",
+    "ENV_ID",
+    "GREEDY_ROLLS",
+    "PRESETS",
+    "THESIS_2022",
+    "UAVMESH",
+    "Aircraft",
+    "BeliefMap",
+    "EpisodeOverError",
+    "EpisodeResult",
+    "EvalResult",
+    "ExplorationEnv",
+    "ExplorationSim",
+    "GreedyPolicy",
+    "IndependentPlanner",
+    "LawnmowerPolicy",
+    "Measurement",
+    "MultiExplorationEnv",
+    "Observation",
+    "PlanError",
+    "Planner",
+    "Policy",
+    "PolicyContext",
+    "PolicyError",
+    "Preset",
+    "PresetError",
+    "RandomPolicy",
+    "StateError",
+    "StepOutcome",
+    "ValuePolicy",
+    "binary_entropy",
+    "cell_of",
+    "evaluate",
+    "fit_wind",
+    "footprint_variances",
+    "get_preset",
+    "make_policy",
+    "make_preset",
+    "on_map",
+    "run_episode",
+    "wind_rmse",
+    "wrap_angle",
+]
+
+_LAZY = {
+    "EpisodeResult": "uavmesh.plan.evaluation",
+    "EvalResult": "uavmesh.plan.evaluation",
+    "evaluate": "uavmesh.plan.evaluation",
+    "run_episode": "uavmesh.plan.evaluation",
+    "MultiExplorationEnv": "uavmesh.plan.multi",
+    "fit_wind": "uavmesh.plan.wind_estimate",
+    "wind_rmse": "uavmesh.plan.wind_estimate",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'uavmesh.plan' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="uavmesh.plan.env:ExplorationEnv")

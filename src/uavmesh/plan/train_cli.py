@@ -1,0 +1,96 @@
+"""``uavmesh train``: train a SAC policy on the exploration POMDP (needs the ``train`` extra)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = subparsers.add_parser(
+        "train",
+        help="train a Soft Actor-Critic planner and export it to ONNX",
+        description="Stable-Baselines3 SAC with the thesis hyperparameters (DESIGN §6); writes "
+        "checkpoints, eval.jsonl, training.png and actor.onnx/critic.onnx/policy.json to --out.",
+    )
+    parser.add_argument("--preset", default="uavmesh", choices=["uavmesh", "thesis-2022"])
+    view = parser.add_mutually_exclusive_group()
+    view.add_argument(
+        "--window",
+        dest="window",
+        action="store_true",
+        default=True,
+        help="windowed observation (46 x 46 around the UAV; default)",
+    )
+    view.add_argument("--full", dest="window", action="store_false", help="full-map observation")
+    parser.add_argument("--steps", type=int, default=200_000, help="environment steps in total")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--out", type=Path, required=True, help="run directory (must be new unless --resume)"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from the latest checkpoint in --out"
+    )
+    parser.add_argument("--eval-every", type=int, default=10_000, metavar="K")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--learning-starts", type=int, default=10_000, help="random steps first")
+    parser.add_argument("--buffer-size", type=int, default=100_000)
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument(
+        "--learning-rate",
+        type=float,
+        default=None,
+        help="Adam learning rate (default: the thesis's 5e-5); with --resume it "
+        "changes the rate from the checkpoint on",
+    )
+    parser.set_defaults(handler=run_train)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    try:
+        from uavmesh.plan.sac import TrainConfig, train
+        from uavmesh.plan.sac.config import TrainConfigError
+    except ImportError as exc:
+        print(
+            f"uavmesh train: needs the train extra (pip install -e '.[train]'): {exc}",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    try:
+        if args.resume and (args.out / "config.json").is_file():
+            config = TrainConfig.from_json(json.loads((args.out / "config.json").read_text()))
+            overrides = {"steps": args.steps}
+            if args.learning_rate is not None:
+                overrides["learning_rate"] = args.learning_rate
+            config = TrainConfig.from_json({**config.to_json(), **overrides})
+        else:
+            config = TrainConfig(
+                out=args.out,
+                preset=args.preset,
+                window=args.window,
+                steps=args.steps,
+                seed=args.seed,
+                eval_every=args.eval_every,
+                eval_episodes=args.eval_episodes,
+                learning_starts=args.learning_starts,
+                buffer_size=args.buffer_size,
+                threads=args.threads,
+                **({"learning_rate": args.learning_rate} if args.learning_rate else {}),
+            )
+        result = train(config, resume=args.resume)
+    except TrainConfigError as exc:
+        print(f"uavmesh train: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    best = result.best
+    summary = {
+        "out": str(result.out),
+        "steps": result.steps,
+        "wall_s": round(result.wall_s, 1),
+        "best": best.__dict__ if best else None,
+    }
+    print(json.dumps(summary))
+    return 0

@@ -1,0 +1,108 @@
+"""Wind-field estimate from the measurements taken: Gaussian-process regression (scikit-learn).
+
+The user of a mapping mission cares about the map, not the reward: the evaluation reports
+the RMSE between the true wind and this estimate. Measurements are deduplicated by cell (a
+UAV at 2 cells/s measures the same cell two or three steps in a row), then subsampled evenly
+in time to at most ``max_points`` so the fit stays cheap (O(n^3)). Both components share
+one kernel ``C * RBF(length_scale) + White``: by default with fixed hyperparameters close
+to what maximum likelihood picks on generated fields (``C = 0.3², length_scale = 15`` cells,
+white noise 1e-6 as the measurements are exact), as a fit with the optimizer costs 10-50x
+more for little gain; ``optimize=True`` fits them. The prior mean is 0 (the generator's wind
+is centred).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavmesh.plan.sim import Measurement
+
+__all__ = ["fit_wind", "measurement_array", "wind_rmse"]
+
+FloatArray = NDArray[np.float64]
+
+
+def measurement_array(measurements: Iterable[Measurement] | ArrayLike) -> FloatArray:
+    """Measurements as an ``(n, 4)`` array of ``(cx, cy, u, v)``."""
+    if isinstance(measurements, np.ndarray):
+        arr = np.asarray(measurements, dtype=np.float64)
+    else:
+        items = list(measurements)  # type: ignore[arg-type]
+        records = [m for m in items if isinstance(m, Measurement)]
+        if records and len(records) == len(items):
+            arr = np.array([(m.cx, m.cy, m.u, m.v) for m in records], dtype=np.float64)
+        else:
+            arr = np.asarray(items, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 4))
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise ValueError(f"measurements must be (n, 4) rows of (x, y, u, v), got {arr.shape}")
+    return arr
+
+
+def _select(arr: FloatArray, max_points: int) -> FloatArray:
+    # Last measurement per cell, in time order.
+    _, last = np.unique(arr[::-1, :2], axis=0, return_index=True)
+    keep = np.sort(arr.shape[0] - 1 - last)
+    arr = arr[keep]
+    if arr.shape[0] > max_points:
+        idx = np.unique(np.linspace(0, arr.shape[0] - 1, max_points).round().astype(np.intp))
+        arr = arr[idx]
+    return arr
+
+
+def fit_wind(
+    measurements: Iterable[Measurement] | ArrayLike,
+    shape: tuple[int, int],
+    *,
+    max_points: int = 150,
+    length_scale: float = 15.0,
+    amplitude: float = 0.3,
+    noise: float = 1e-6,
+    optimize: bool = False,
+) -> FloatArray:
+    """Estimate the wind ``(2, X, Y)`` on every cell from point measurements.
+
+    With no measurements the estimate is 0 everywhere (the prior mean).
+    """
+    arr = measurement_array(measurements)
+    est = np.zeros((2, *shape))
+    if arr.shape[0] == 0:
+        return est
+    arr = _select(arr, max_points)
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+    kernel = ConstantKernel(amplitude**2, (1e-4, 10.0)) * RBF(
+        length_scale, (3.0, 200.0)
+    ) + WhiteKernel(noise, (1e-10, 1e-1))
+    gp = GaussianProcessRegressor(
+        kernel=kernel,
+        optimizer="fmin_l_bfgs_b" if optimize else None,
+        normalize_y=False,
+        n_restarts_optimizer=0,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gp.fit(arr[:, :2], arr[:, 2:4])
+    gx, gy = np.meshgrid(
+        np.arange(shape[0], dtype=np.float64), np.arange(shape[1], dtype=np.float64), indexing="ij"
+    )
+    pred = np.asarray(gp.predict(np.column_stack((gx.ravel(), gy.ravel()))), dtype=np.float64)
+    est[0] = pred[:, 0].reshape(shape)
+    est[1] = pred[:, 1].reshape(shape)
+    return est
+
+
+def wind_rmse(estimate: ArrayLike, truth: ArrayLike) -> float:
+    """RMSE over cells and both components: ``sqrt(mean((est - true)^2))``."""
+    e = np.asarray(estimate, dtype=np.float64)
+    t = np.asarray(truth, dtype=np.float64)
+    if e.shape != t.shape:
+        raise ValueError(f"estimate {e.shape} and truth {t.shape} differ in shape")
+    return float(np.sqrt(np.mean((e - t) ** 2)))
