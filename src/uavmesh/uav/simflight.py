@@ -2,7 +2,8 @@
 
 The aircraft model is :class:`uavmesh.plan.aircraft.Aircraft` (the planner's own kinematics,
 so a plan flies as the planner predicted it); this module is the only place in ``uav`` that
-imports ``plan``. Without a plan the aircraft holds a fixed loiter roll. Uplinked
+imports ``plan``. Without a plan the aircraft holds a fixed loiter roll, or flies the roll its
+:attr:`SimFlight.fallback` picks from its state (a mission sets a geofenced loiter). Uplinked
 ``uavmesh_msgs/msg/RollPlan`` messages (``header.stamp``: GPS time at which ``roll[0]``
 starts; each roll held ``dt`` seconds) replace the loiter while they last; a newer plan
 overrides an older one from its start on.
@@ -99,6 +100,7 @@ class SimFlight:
         gravity: float = 9.81,
         gps_time: Callable[[float], float] = unix_to_gps,
         history: int = 100_000,
+        fallback: Callable[[FlightState], float] | None = None,
     ) -> None:
         if not dt > 0:
             raise ValueError("the flight's time step must be > 0")
@@ -107,6 +109,8 @@ class SimFlight:
         self.loiter_roll = float(np.clip(loiter_roll, -MAX_ROLL, MAX_ROLL))
         self.map_size = map_size
         self.gps_time = gps_time
+        self.fallback = fallback
+        """Roll (radians) when no plan is active, from the current state; None: ``loiter_roll``."""
         self.aircraft = Aircraft(float(start[0]), float(start[1]), float(start[2]), speed, gravity)
         self._t0 = clock.now()
         self._steps = 0
@@ -131,7 +135,10 @@ class SimFlight:
             return
         with self._lock:
             self.advance()
-            self._plans = [p for p in self._plans if p.end > plan.start] + [plan]
+            # Keep older plans that have not ended yet: the newer one overrides them only
+            # from its start on (the next round's plan arrives before the current one ends).
+            now = self.gps_time(self._time)
+            self._plans = [p for p in self._plans if p.end > now] + [plan]
             self.plans_received += 1
         log.debug(
             "plan of round %d: %d rolls from GPS %.3f", plan.round_id, len(plan.rolls), plan.start
@@ -156,6 +163,8 @@ class SimFlight:
             roll = plan.roll_at(gps)
             if roll is not None:
                 return float(np.clip(roll, -MAX_ROLL, MAX_ROLL))
+        if self.fallback is not None:
+            return float(np.clip(self.fallback(self._state()), -MAX_ROLL, MAX_ROLL))
         return self.loiter_roll
 
     # -- flying ------------------------------------------------------------------------------

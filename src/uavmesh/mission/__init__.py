@@ -1,0 +1,71 @@
+"""The mission: real-time contaminant mapping with a simulated fleet over an emulated mesh.
+
+``uavmesh mission`` (:func:`run_mission`) flies N simulated aircraft (the ``uavmesh uav``
+runtime with simulated sensors) through a wind field with a gas plume; their measurements
+cross the emulated DigiMesh mesh to the ground station, which stores them; the ground-side
+planner builds its belief map from what arrived and uplinks each aircraft's next plan over the
+same mesh. At the end: ``report.md`` with figures, ``summary.json``, the database and the
+flight logs.
+
+* :class:`MissionConfig` -- every setting, validated; :func:`run_mission` / :class:`Mission`
+  -> :class:`MissionResult`.
+* :class:`GroundPicture` (belief, located samples, wind estimate from received rows),
+  :class:`RoundPlanner` (one round of plans), :class:`PlannerLoop` (the planning thread),
+  :class:`SafeLoiter` (the on-board loiter without a plan), :func:`fit_plume`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from uavmesh.mission.errors import MissionConfigError, MissionError
+
+if TYPE_CHECKING:
+    from uavmesh.mission.config import POLICIES, ROUND_STEPS, MissionConfig
+    from uavmesh.mission.failsafe import SafeLoiter
+    from uavmesh.mission.loop import PlannerLoop
+    from uavmesh.mission.picture import GroundPicture
+    from uavmesh.mission.planner import RoundPlanner
+    from uavmesh.mission.plume_fit import PlumeEstimate, fit_plume
+    from uavmesh.mission.result import MissionResult, UavSummary
+    from uavmesh.mission.runner import Mission, run_mission
+    from uavmesh.mission.world import MissionWorld, build_world
+
+__all__ = [
+    "POLICIES",
+    "ROUND_STEPS",
+    "GroundPicture",
+    "Mission",
+    "MissionConfig",
+    "MissionConfigError",
+    "MissionError",
+    "MissionResult",
+    "MissionWorld",
+    "PlannerLoop",
+    "PlumeEstimate",
+    "RoundPlanner",
+    "SafeLoiter",
+    "UavSummary",
+    "build_world",
+    "fit_plume",
+    "run_mission",
+]
+
+_LAZY = {
+    "POLICIES": "config", "ROUND_STEPS": "config", "MissionConfig": "config",
+    "SafeLoiter": "failsafe",
+    "PlannerLoop": "loop", "GroundPicture": "picture", "RoundPlanner": "planner",
+    "PlumeEstimate": "plume_fit", "fit_plume": "plume_fit", "MissionResult": "result",
+    "UavSummary": "result", "Mission": "runner", "run_mission": "runner",
+    "MissionWorld": "world", "build_world": "world",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value

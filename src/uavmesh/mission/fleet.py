@@ -1,0 +1,255 @@
+"""The emulated fleet: a DigiMesh mesh of virtual XBee modules and one UAV node per aircraft.
+
+The mesh has the ground station's module, an optional relay half-way between it and the map,
+and one module per aircraft, each on a pseudo-terminal driven by the real digi-xbee driver
+(:class:`~uavmesh.radio.XBeeTransport`). Each aircraft runs the ``uavmesh uav`` runtime
+(:class:`~uavmesh.uav.UavNode`) in this process on the mission's shared
+:class:`~uavmesh.uav.ScaledClock`, with simulated GPS, wind, PTH and gas sensors reading the
+mission's atmosphere (:mod:`uavmesh.mission.sensors`: stamped at their position's time);
+its flight flies the plans that arrive over the mesh and, without one, the geofenced loiter
+of :mod:`uavmesh.mission.failsafe`. :meth:`EmulatedFleet.follow` moves
+each module to its aircraft (cells x 10 m, at flight altitude).
+
+The configuration of every node is also written as TOML (``<out>/config/<uav>.toml``): with
+``radio.port`` pointed at a real module, ``uavmesh uav --config`` runs the same node.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.errors import MissionError
+from uavmesh.mission.failsafe import SafeLoiter
+from uavmesh.mission.tomlout import dumps
+from uavmesh.mission.world import MissionWorld
+from uavmesh.uav.bus import BusMessage
+from uavmesh.uav.simflight import CELL_M, ROLL_PLAN_TYPE, FlightState, Plan
+
+__all__ = ["BAUD", "EmulatedFleet", "OnboardPlans", "ReceivedPlan", "node_document"]
+
+log = logging.getLogger(__name__)
+
+BAUD = 115200
+GROUND = "ground"
+RELAY = "relay"
+GROUND_HEIGHT_M = 2.0
+RELAY_HEIGHT_M = 30.0
+SPEC_RETRY_S = 1.0
+SPEC_RETRY_MAX_S = 30.0
+"""The transmitter's spec re-send back-off runs on wall time: scaled by the mission speed so
+a lost spec costs the same simulated time at any speed."""
+
+
+@dataclass(frozen=True)
+class ReceivedPlan:
+    """A plan as it arrived on board: system (simulated) time of arrival and the plan."""
+
+    arrived: float
+    plan: Plan
+
+
+class OnboardPlans:
+    """Records the plans one aircraft received (instrumentation of the emulated fleet)."""
+
+    def __init__(self, gps_of: Callable[[float], float]) -> None:
+        self._gps_of = gps_of
+        self._lock = threading.Lock()
+        self._seen: set[Plan] = set()
+        self.plans: list[ReceivedPlan] = []
+
+    def on_message(self, message: BusMessage) -> None:
+        plan = Plan.from_msg(message.msg)
+        with self._lock:
+            if plan not in self._seen:  # plans are sent more than once
+                self._seen.add(plan)
+                self.plans.append(ReceivedPlan(message.stamp, plan))
+
+    def received(self) -> list[ReceivedPlan]:
+        """Each plan as it first arrived."""
+        with self._lock:
+            return list(self.plans)
+
+    def late(self) -> int:
+        """Plans that arrived after their start time."""
+        return sum(1 for p in self.received() if self._gps_of(p.arrived) > p.plan.start)
+
+    def last_round(self) -> int | None:
+        got = self.received()
+        return got[-1].plan.round_id if got else None
+
+
+def ground_position(config: MissionConfig, world: MissionWorld) -> tuple[float, float, float]:
+    """Metres: south of the centre of the map's southern edge."""
+    return (world.shape[0] - 1) * CELL_M / 2.0, -config.ground_distance_m, GROUND_HEIGHT_M
+
+
+def relay_position(config: MissionConfig, world: MissionWorld) -> tuple[float, float, float]:
+    """Metres: half-way between the ground station and the map centre."""
+    gx, gy, _ = ground_position(config, world)
+    cy = (world.shape[1] - 1) * CELL_M / 2.0
+    return gx, (gy + cy) / 2.0, RELAY_HEIGHT_M
+
+
+def sensor_sections(config: MissionConfig) -> list[dict[str, Any]]:
+    """The simulated sensors (GPS, wind and gas stamped at their position's time)."""
+    from uavmesh.mission.sensors import KINDS
+
+    return [
+        {"kind": KINDS["gps"], "name": "gps", "rate_hz": config.gps_hz},
+        {"kind": KINDS["wind"], "name": "wind", "rate_hz": config.wind_hz,
+         "noise": config.wind_noise},
+        {"kind": KINDS["gas"], "name": "gas", "rate_hz": config.gas_hz},
+        {"kind": "sim.pth", "rate_hz": config.pth_hz},
+    ]
+
+
+def node_document(config: MissionConfig, world: MissionWorld, index: int, port: str,
+                  ground_address: int) -> dict[str, Any]:
+    """The node configuration (as parsed TOML) of aircraft ``index``."""
+    x, y, psi = world.starts[index]
+    return {
+        "hostname": config.hostnames[index],
+        "radio": {"port": port, "baud": BAUD, "ground": f"{ground_address:016X}"},
+        "log": {"dir": str(config.flights_dir)},
+        "gps": {"require_fix": True},
+        "transmit": {"spec_retry_s": SPEC_RETRY_S / config.speed,
+                     "spec_retry_max_s": SPEC_RETRY_MAX_S / config.speed},
+        "sim": {
+            "seed": config.seed * 1000 + index + 1,
+            "start": [x, y, psi],
+            "origin": list(config.origin),
+            "altitude": config.altitude_m,
+            "clock_rate": config.speed,
+            "loiter_roll_deg": config.loiter_roll_deg,
+            "map_size": list(world.shape),
+        },
+        "sensor": sensor_sections(config),
+    }
+
+
+class EmulatedFleet:
+    """Mesh emulator, radios and UAV nodes of a mission (see the module docstring)."""
+
+    def __init__(self, config: MissionConfig, world: MissionWorld, typestore: Any,
+                 link_dir: Path) -> None:
+        from uavmesh.radio.emulator import EmulatorConfig, LinkModel, MeshEmulator
+
+        self.config = config
+        self.world = world
+        self.typestore = typestore
+        link = dataclasses.replace(LinkModel(), max_range_m=config.max_range_m)
+        self.mesh = MeshEmulator(
+            EmulatorConfig(link=link, seed=config.seed, time_scale=config.speed),
+            link_dir=link_dir,
+        )
+        self.ground = self.mesh.add_node(GROUND, ground_position(config, world))
+        if config.relay:
+            self.mesh.add_node(RELAY, relay_position(config, world))
+        self.radios = {h: self.mesh.add_node(h, self._metres(world.starts[i][:2]))
+                       for i, h in enumerate(config.hostnames)}
+        self.loiter = SafeLoiter.for_preset(world.preset, config.loiter_roll_deg)
+        self.transports: dict[str, Any] = {}
+        self.nodes: dict[str, Any] = {}
+        self.onboard: dict[str, OnboardPlans] = {}
+        self._stopped = False
+        self.mesh.start()
+
+    def _metres(self, cell: tuple[float, ...]) -> tuple[float, float, float]:
+        return cell[0] * CELL_M, cell[1] * CELL_M, self.config.altitude_m
+
+    @property
+    def ground_port(self) -> str:
+        return self.ground.port
+
+    # -- set-up ----------------------------------------------------------------------------------
+
+    def open_radios(self) -> None:
+        """Open every aircraft's XBee module (digi-xbee), before the mission clock starts."""
+        from uavmesh.radio import XBeeTransport
+
+        def open_one(hostname: str) -> Any:
+            return XBeeTransport(self.radios[hostname].port, BAUD, reconnect_max=0.5)
+
+        try:
+            with ThreadPoolExecutor(max_workers=len(self.radios)) as pool:
+                for hostname, transport in zip(self.radios, pool.map(open_one, self.radios),
+                                               strict=True):
+                    self.transports[hostname] = transport
+        except Exception as exc:
+            raise MissionError(f"cannot open an emulated radio: {exc}") from exc
+
+    def build_nodes(self, clock: Any) -> None:
+        """Create the UAV nodes on ``clock`` (their flights start now)."""
+        from uavmesh.uav import UavNode, parse_config
+
+        ground = int(self.ground.address)
+        for i, hostname in enumerate(self.config.hostnames):
+            doc = node_document(self.config, self.world, i, self.radios[hostname].port, ground)
+            node = UavNode(parse_config(doc), transport=self.transports[hostname],
+                           store=self.typestore, clock=clock, atmosphere=self.world.atmosphere,
+                           own_transport=True)
+            node.sim.flight.fallback = self.loiter
+            recorder = OnboardPlans(node.gps.to_gps_or_nominal)
+            node.bus.subscribe(None, recorder.on_message, ROLL_PLAN_TYPE)
+            self.nodes[hostname] = node
+            self.onboard[hostname] = recorder
+
+    def write_configs(self, directory: Path) -> list[Path]:
+        """Each node's configuration as TOML, ports as in this mission (emulated)."""
+        directory.mkdir(parents=True, exist_ok=True)
+        ground = int(self.ground.address)
+        paths = []
+        for i, hostname in enumerate(self.config.hostnames):
+            doc = node_document(self.config, self.world, i, self.radios[hostname].port, ground)
+            path = directory / f"{hostname}.toml"
+            header = (f"uavmesh uav --config {path.name}: aircraft {hostname} of this mission"
+                      " (ports: the mission's emulated XBees).\nOn hardware set radio.port,"
+                      " radio.baud, radio.ground (the ground XBee's SH+SL) and\nsim.clock_rate"
+                      " = 1.0; see docs/mission.md.")
+            path.write_text(dumps(doc, header))
+            paths.append(path)
+        return paths
+
+    # -- running ---------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        for node in self.nodes.values():
+            node.start()
+
+    def states(self) -> dict[str, FlightState]:
+        return {h: node.sim.flight.state for h, node in self.nodes.items()}
+
+    def follow(self) -> dict[str, FlightState]:
+        """Move every aircraft's radio to where it is now; the states."""
+        states = self.states()
+        for hostname, state in states.items():
+            self.mesh.move(hostname, self._metres((state.x, state.y)))
+        return states
+
+    def stop(self) -> None:
+        """Stop every node (in parallel: each drains its queues for up to a second)."""
+        if not self.nodes or self._stopped:
+            return
+        self._stopped = True
+        with ThreadPoolExecutor(max_workers=len(self.nodes)) as pool:
+            list(pool.map(lambda n: n.stop(), self.nodes.values()))
+
+    def close(self) -> None:
+        """Stop the nodes if they run, close the radios and the emulator."""
+        self.stop()
+        for hostname, transport in self.transports.items():
+            if hostname not in self.nodes:
+                transport.close()
+        self.mesh.stop()
+
+    def trajectories(self) -> dict[str, list[FlightState]]:
+        return {h: list(node.sim.flight.trajectory) for h, node in self.nodes.items()}
+

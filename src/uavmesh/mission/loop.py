@@ -1,0 +1,307 @@
+"""The planner's thread: rows in, roll plans out, one round every H steps of mission time.
+
+Round ``k`` covers GPS times ``[T_k, T_k + H dt)`` with ``T_{k+1} = T_k + H dt``. The thread
+wakes ``uplink_lead_s`` plus its own (measured) planning time before ``T_k``, folds the rows
+received since the last round into the :class:`~uavmesh.mission.picture.GroundPicture`,
+refits the wind estimate, estimates each aircraft's pose at ``T_k`` from its fixes and the
+rolls it was sent (:mod:`uavmesh.mission.predict`), plans the round
+(:class:`~uavmesh.mission.planner.RoundPlanner`) and sends each aircraft its ``RollPlan``
+(``header.stamp`` = ``T_k``) through the ground station. When it wakes too late for ``T_k``
+(a slow machine) it moves the round to the next start it can still make; in between, the
+aircraft loiter (:mod:`uavmesh.mission.failsafe`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavmesh.errors import UavmeshError
+from uavmesh.ground.schema import Row
+from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.failsafe import SafeLoiter
+from uavmesh.mission.picture import GroundPicture
+from uavmesh.mission.planner import RoundInput, RoundPlanner
+from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
+from uavmesh.timescale import gps_to_unix, unix_to_gps
+from uavmesh.uav.messages import stamped
+from uavmesh.uav.simflight import ROLL_PLAN_TYPE, Plan
+
+__all__ = ["PLAN_TOPIC", "HistoryPoint", "PlannerLoop", "RoundRecord", "Sender"]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+PLAN_TOPIC = "plan"
+FIRST_PLAN_S = 1.0
+"""Simulated seconds after the mission start at which the first round is due."""
+MAX_LATENCY_S = 4.0
+PLAN_TIME_PRIOR_S = 0.05
+"""Wall seconds a round is assumed to take before one has been timed."""
+
+
+class Sender(Protocol):
+    """What the loop sends through (:class:`~uavmesh.ground.GroundStation`)."""
+
+    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool: ...
+
+
+class SimClock(Protocol):
+    def now(self) -> float: ...
+    def sleep_until(self, deadline: float, wake: threading.Event) -> None: ...
+
+
+@dataclass(frozen=True)
+class RoundRecord:
+    """One planned round."""
+
+    round_id: int
+    start: float
+    """Mission time (s) at which the plans start."""
+    planned_at: float
+    wall_s: float
+    sent: tuple[str, ...]
+    late: bool
+    poses: tuple[Pose | None, ...] = ()
+    """Each aircraft's estimated pose at the start (what the round was planned from)."""
+    fitted: tuple[Pose | None, ...] = ()
+    """Each aircraft's pose fitted at its latest fix (before extrapolation to the start)."""
+
+
+@dataclass(frozen=True)
+class HistoryPoint:
+    """The ground's picture at one mission time."""
+
+    t: float
+    entropy_removed: float
+    entropy_measured: float
+    wind_rmse: float
+    measurements: int
+
+
+@dataclass
+class LoopStats:
+    rounds: int = 0
+    late_rounds: int = 0
+    plans_sent: dict[str, int] = field(default_factory=dict)
+    send_errors: int = 0
+    last_round: dict[str, int] = field(default_factory=dict)
+
+
+class PlannerLoop:
+    """Runs the rounds on its own thread (:meth:`start`), or one at a time (:meth:`run_round`)."""
+
+    def __init__(self, config: MissionConfig, picture: GroundPicture, planner: RoundPlanner,
+                 sender: Sender, typestore: Any, clock: SimClock, *,
+                 truth_wind: FloatArray | None = None,
+                 latency: Callable[[], float] | None = None) -> None:
+        self.config = config
+        self.picture = picture
+        self.planner = planner
+        self.sender = sender
+        self.typestore = typestore
+        self.clock = clock
+        self.truth_wind = truth_wind
+        self.latency = latency
+        self.hostnames: tuple[str, ...] = tuple(picture.uavs)
+        self.dt = picture.preset.dt
+        loiter = SafeLoiter.for_preset(picture.preset, config.loiter_roll_deg)
+        self.logs = {h: CommandLog(loiter, self.dt) for h in self.hostnames}
+        self.rows: queue.SimpleQueue[Row] = queue.SimpleQueue()
+        self.rounds: list[RoundRecord] = []
+        self.history: list[HistoryPoint] = []
+        self.stats = LoopStats(plans_sent=dict.fromkeys(self.hostnames, 0))
+        self._plan_wall = PLAN_TIME_PRIOR_S
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self.error: BaseException | None = None
+
+    # -- time ------------------------------------------------------------------------------------
+
+    def gps_now(self) -> float:
+        return unix_to_gps(self.clock.now())
+
+    def mission_time(self, gps: float) -> float:
+        return gps - self.picture.gps0
+
+    def _align_up(self, gps: float) -> float:
+        steps = math.ceil((gps - self.picture.gps0) / self.dt - 1e-9)
+        return self.picture.gps0 + steps * self.dt
+
+    # -- feed side -------------------------------------------------------------------------------
+
+    def on_row(self, row: Row) -> None:
+        """The store feed's callback (commit thread): queue the row and return."""
+        self.rows.put(row)
+
+    def _drain(self, until: float = math.inf) -> int:
+        n = 0
+        while True:
+            try:
+                row = self.rows.get_nowait()
+            except queue.Empty:
+                return n
+            if row.t <= until:
+                self.picture.add_row(row)
+                n += 1
+
+    # -- the thread ------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="mission-planner", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 10.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            if self._thread.is_alive():
+                log.error("the planner thread did not stop within %.1f s", timeout)
+            self._thread = None
+
+    def _run(self) -> None:
+        try:
+            self._rounds()
+        except Exception as exc:  # reported by the mission; the fleet loiters meanwhile
+            self.error = exc
+            log.exception("the planner failed; no more plans are sent")
+
+    def _need(self) -> float:
+        """Simulated seconds a plan needs before it starts: planning time and the radio's
+        latency (a low quantile of the uplink's delays, capped)."""
+        latency = min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
+        return self._plan_wall * self.config.speed + latency
+
+    def _lead(self) -> float:
+        """When to wake before a round starts: what it needs plus the uplink margin."""
+        return self.config.uplink_lead_s + self._need()
+
+    def _rounds(self) -> None:
+        start = self._align_up(self.picture.gps0 + FIRST_PLAN_S)
+        round_id = 0
+        while not self._stop.is_set():
+            self.clock.sleep_until(gps_to_unix(start - self._lead()), self._stop)
+            if self._stop.is_set():
+                return
+            now = self.gps_now()
+            late = now + self._need() > start
+            if late:
+                start = self._align_up(now + self._lead())
+            t0 = time.perf_counter()
+            self.run_round(now, start, round_id, late=late)
+            self._plan_wall = 0.8 * self._plan_wall + 0.2 * (time.perf_counter() - t0)
+            start += self.config.round_s
+            round_id += 1
+
+    # -- one round -------------------------------------------------------------------------------
+
+    def run_round(self, now: float, start: float, round_id: int, *,
+                  late: bool = False) -> RoundRecord:
+        """Fold in the received rows, plan the round that starts at GPS ``start``, send it."""
+        t0 = time.perf_counter()
+        with self._lock:
+            self._refresh(now)
+            fitted, poses, predicted = self._poses(start)
+            rin = RoundInput(self.picture.step_of(start), poses, predicted)
+            rolls = self.planner.plan(self.picture.belief, self.picture.estimate, rin)
+            sent = self._send(start, round_id, rolls) if self._uplink_on(now) else ()
+        record = RoundRecord(round_id, self.mission_time(start), self.mission_time(now),
+                             time.perf_counter() - t0, sent, late, tuple(poses), tuple(fitted))
+        self.rounds.append(record)
+        self.stats.rounds += 1
+        self.stats.late_rounds += int(late)
+        return record
+
+    def _uplink_on(self, now: float) -> bool:
+        cut = self.config.cut_uplink_at_s
+        return cut is None or self.mission_time(now) < cut
+
+    def _refresh(self, now: float) -> None:
+        self._drain()
+        self.picture.update(now)
+        self.picture.refit_wind(self.config.wind_points, self.config.wind_noise)
+        self._record(now)
+
+    def _record(self, now: float) -> None:
+        rmse = math.nan
+        if self.truth_wind is not None:
+            from uavmesh.plan.wind_estimate import wind_rmse
+
+            rmse = wind_rmse(self.picture.estimate, self.truth_wind)
+        p = self.picture
+        self.history.append(HistoryPoint(self.mission_time(now), p.entropy_removed(),
+                                         p.entropy_measured(), rmse, len(p.winds)))
+
+    def pose_at(self, hostname: str,
+                gps: float) -> tuple[Pose | None, Pose | None, list[tuple[int, int]]]:
+        """``hostname``'s pose fitted at its latest fix, extrapolated to GPS ``gps``, and the
+        cells it flies on the way after its last located wind."""
+        track = self.picture.track(hostname)
+        fixes = track.fixes[-16:]
+        log_ = self.logs[hostname]
+        if fixes:
+            log_.phase = fixes[-1].t  # fixes are stamped on the aircraft's step grid
+        pose = estimate_pose(fixes, log_)
+        if pose is None:
+            return None, None, []
+        at, steps = extrapolate(pose, gps, log_)
+        last_wind = self.picture.last_wind_time(hostname)
+        cells = [(round(s.x), round(s.y)) for s in steps if s.t > last_wind]
+        return pose, at, cells
+
+    def _poses(self, start: float) -> tuple[list[Pose | None], list[Pose | None],
+                                            list[list[tuple[int, int]]]]:
+        fitted, poses, predicted = [], [], []
+        for h in self.hostnames:
+            fit, pose, cells = self.pose_at(h, start)
+            fitted.append(fit)
+            poses.append(pose)
+            predicted.append(cells)
+        return fitted, poses, predicted
+
+    def _send(self, start: float, round_id: int,
+              rolls: Sequence[tuple[float, ...] | None]) -> tuple[str, ...]:
+        sent = []
+        for hostname, plan in zip(self.hostnames, rolls, strict=True):
+            if plan is None:
+                continue
+            msg = stamped(self.typestore, ROLL_PLAN_TYPE, start, round_id=round_id,
+                          dt=self.dt, roll=list(plan))
+            try:
+                for _ in range(self.config.plan_copies):
+                    self.sender.send(hostname, PLAN_TOPIC, ROLL_PLAN_TYPE, msg)
+            except UavmeshError as exc:
+                self.stats.send_errors += 1
+                log.debug("round %d: no plan for %s: %s", round_id, hostname, exc)
+                continue
+            self.logs[hostname].add(Plan(start, self.dt, plan, round_id))
+            self.stats.plans_sent[hostname] += 1
+            self.stats.last_round[hostname] = round_id
+            sent.append(hostname)
+        return tuple(sent)
+
+    # -- the end ---------------------------------------------------------------------------------
+
+    def finish(self, end: float) -> None:
+        """After the fleet stopped: fold in every row sampled up to GPS ``end``, locate what
+        is left and fit the final wind estimate."""
+        with self._lock:
+            self._drain(until=end)
+            self.picture.update(end)
+            self.picture.locate_all()
+            self.picture.refit_wind(self.config.final_wind_points, self.config.wind_noise)
+            self._record(end)
+
+    def snapshot(self) -> tuple[HistoryPoint | None, int]:
+        """The latest history point and the number of rounds planned (for the live view)."""
+        return (self.history[-1] if self.history else None), self.stats.rounds

@@ -1,0 +1,164 @@
+"""What a mission produced: per-aircraft link and plan statistics, the map metrics, files."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.fleet import ReceivedPlan
+from uavmesh.uav.simflight import FlightState
+
+__all__ = ["MissionResult", "PlanFollowing", "UavSummary", "keep_up_warnings", "plan_following"]
+
+
+@dataclass(frozen=True)
+class PlanFollowing:
+    """How one aircraft flew its received plans."""
+
+    steps: int
+    """Steps flown in the mission."""
+    covered: float
+    """Fraction of the steps a received plan covered (the rest: the loiter)."""
+    followed: float
+    """Fraction of the covered steps flown with exactly the plan's roll."""
+
+
+@dataclass(frozen=True)
+class UavSummary:
+    """One aircraft: link (uplink rows), plans, where it flew."""
+
+    uav: str
+    packets: int
+    drops: int
+    drop_rate: float
+    delay_mean: float | None
+    delay_q1: float | None
+    delay_median: float | None
+    delay_q3: float | None
+    delay_p95: float | None
+    plans_sent: int
+    plans_received: int | None = None
+    plans_late: int | None = None
+    geofence_cuts: int = 0
+    """Plans the geofence cut short (they would have led off the map)."""
+    plan_covered: float | None = None
+    plan_followed: float | None = None
+    off_map_steps: int | None = None
+    left_map_at: float | None = None
+    """Mission time (s) the aircraft first left the map, None if it never did."""
+
+
+@dataclass
+class MissionResult:
+    """Everything :func:`uavmesh.mission.run_mission` reports (``summary.json``)."""
+
+    config: MissionConfig
+    out_dir: Path
+    wall_s: float
+    mission_s: float
+    entropy_removed: float
+    """Net fraction of the prior's entropy removed by the end (decay included)."""
+    entropy_measured: float
+    """Fraction the received measurements removed (the sum of their gains, decay aside)."""
+    wind_rmse: float | None
+    wind_measurements: int
+    rounds: int
+    late_rounds: int
+    uavs: list[UavSummary]
+    plume: dict[str, Any] = field(default_factory=dict)
+    counters: dict[str, int] = field(default_factory=dict)
+    files: dict[str, Path] = field(default_factory=dict)
+    interrupted: bool = False
+    planner_error: str | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    def uav(self, name: str) -> UavSummary:
+        return next(u for u in self.uavs if u.uav == name)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON object of ``summary.json``."""
+        c = self.config
+        sent = sum(u.plans_sent for u in self.uavs)
+        received = [u.plans_received for u in self.uavs if u.plans_received is not None]
+        return {
+            "uavs": c.uavs, "duration": c.duration_s, "mission_s": self.mission_s,
+            "policy": c.policy, "preset": c.preset, "seed": c.seed, "speed": c.speed,
+            "relay": c.relay, "wall_s": self.wall_s, "entropy_removed": self.entropy_removed,
+            "entropy_measured": self.entropy_measured,
+            "wind_rmse": _finite(self.wind_rmse), "wind_measurements": self.wind_measurements,
+            "rounds": self.rounds, "late_rounds": self.late_rounds,
+            "plans": {"sent": sent, "applied": sum(received) if received else None},
+            "plume": self.plume, "counters": self.counters,
+            "per_uav": {u.uav: {k: _finite(v) for k, v in asdict(u).items() if k != "uav"}
+                        for u in self.uavs},
+            "files": {k: str(v) for k, v in self.files.items()},
+            "interrupted": self.interrupted, "planner_error": self.planner_error,
+            "warnings": self.warnings,
+        }
+
+    def write_summary(self, path: Path) -> Path:
+        path.write_text(json.dumps(self.summary(), indent=2) + "\n")
+        return path
+
+
+SLOW_DELAY_S = 1.0
+LATE_FRACTION = 0.1
+
+
+def keep_up_warnings(uavs: Sequence[UavSummary], speed: float) -> list[str]:
+    """What says the machine could not keep up with the mission's clock."""
+    out = []
+    medians = [u.delay_median for u in uavs if u.delay_median is not None]
+    if medians and sorted(medians)[len(medians) // 2] > SLOW_DELAY_S:
+        out.append(f"median uplink delay above {SLOW_DELAY_S:g} s at x{speed:g}: the mesh could"
+                   " not keep up (queues on board); try a lower --speed")
+    received = sum(u.plans_received or 0 for u in uavs)
+    late = sum(u.plans_late or 0 for u in uavs)
+    if received and late / received > LATE_FRACTION:
+        out.append(f"{late} of {received} plans arrived after their start at x{speed:g};"
+                   " try a lower --speed")
+    return out
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def plan_following(states: Sequence[FlightState], plans: Sequence[ReceivedPlan], dt: float,
+                   to_gps: Any, since: float, until: float) -> PlanFollowing:
+    """Compare the rolls flown (``states``, system times) with the plans received on board.
+
+    A step starting at system time ``t`` was covered by the newest plan received by ``t``
+    whose interval holds ``to_gps(t)``; it followed that plan if it flew its roll.
+    """
+    steps = covered = followed = 0
+    ordered = sorted(plans, key=lambda p: p.arrived)
+    for state in states:
+        start = state.time - dt
+        if not since <= start < until:
+            continue
+        steps += 1
+        roll = _planned(ordered, start, to_gps(start))
+        if roll is None:
+            continue
+        covered += 1
+        followed += int(abs(roll - state.roll) < 1e-6)
+    return PlanFollowing(steps, covered / steps if steps else 0.0,
+                         followed / covered if covered else 0.0)
+
+
+def _planned(plans: Sequence[ReceivedPlan], system_time: float, gps: float) -> float | None:
+    for received in reversed(plans):
+        if received.arrived > system_time:
+            continue
+        roll = received.plan.roll_at(gps)
+        if roll is not None:
+            return max(-math.radians(40.0), min(math.radians(40.0), roll))
+    return None

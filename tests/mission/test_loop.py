@@ -1,0 +1,103 @@
+"""One planning round, synchronously: rows in through the feed callback, plans out."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+
+from uavmesh.errors import UavmeshError
+from uavmesh.ground.schema import Row
+from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.loop import PLAN_TOPIC, PlannerLoop
+from uavmesh.mission.picture import FIX_TYPE, WIND_TYPE, GroundPicture
+from uavmesh.mission.planner import RoundPlanner
+from uavmesh.mission.tracks import GeoFrame
+from uavmesh.mission.world import build_world
+from uavmesh.msgs import load_store
+from uavmesh.plan.presets import get_preset
+from uavmesh.timescale import gps_to_unix
+from uavmesh.uav.clock import ManualClock
+from uavmesh.uav.config import DEFAULT_ORIGIN
+from uavmesh.uav.simflight import ROLL_PLAN_TYPE
+from uavmesh.world.sensors import GeoOrigin
+
+GPS0 = 1_400_000_000.0
+FRAME = GeoFrame(GeoOrigin(*DEFAULT_ORIGIN))
+
+
+class Sender:
+    def __init__(self) -> None:
+        self.sent: list[tuple[str, str, str, Any]] = []
+
+    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool:
+        if uav_hostname == "uav2":
+            raise UavmeshError("uav2 has not registered")
+        self.sent.append((uav_hostname, topic, type_name, msg))
+        return True
+
+
+def make_loop(tmp_path: Any, **changes: Any) -> tuple[PlannerLoop, Sender, ManualClock]:
+    config = MissionConfig(uavs=2, out_dir=tmp_path, **changes)
+    preset = get_preset("uavmesh")
+    world = build_world(preset, 2, 1)
+    picture = GroundPicture(preset, world.prior, FRAME, config.hostnames, GPS0)
+    sender, clock = Sender(), ManualClock(gps_to_unix(GPS0))
+    loop = PlannerLoop(config, picture, RoundPlanner(preset, 2, "lawnmower"), sender,
+                       load_store(), clock, truth_wind=world.true_wind(), latency=lambda: 0.3)
+    return loop, sender, clock
+
+
+def feed_straight_flight(loop: PlannerLoop, until: float, uav: str = "uav1",
+                         y: float = 25.0) -> None:
+    for k in range(int(until / 0.5)):
+        t = GPS0 + 0.5 * k
+        lat, lon = FRAME.to_geodetic(20.0 + 1.0 * k, y)
+        loop.on_row(Row(uav, "gps/fix", FIX_TYPE, t, t + 0.1, 0.1, k,
+                        {"latitude": lat, "longitude": lon, "altitude": 500.0}))
+        loop.on_row(Row(uav, "wind", WIND_TYPE, t, t + 0.1, 0.1, k,
+                        {"u": 0.2, "v": 0.0, "w": 0.0, "airspeed": 20.0}))
+
+
+def test_a_round_plans_from_the_rows_and_sends_each_plan_twice(tmp_path: Any) -> None:
+    loop, sender, _clock = make_loop(tmp_path)
+    feed_straight_flight(loop, 5.0)
+    record = loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 3)
+    assert record.sent == ("uav1",) and record.start == pytest.approx(6.0)
+    assert record.poses[1] is None and loop.stats.send_errors == 0  # no fix from uav2
+    feed_straight_flight(loop, 8.0, "uav2", 35.0)
+    loop.run_round(GPS0 + 7.0, GPS0 + 8.0, 4)
+    assert loop.stats.send_errors == 1  # uav2 is unknown to the station: no plan logged
+    assert loop.logs["uav2"].plans == [] and loop.stats.plans_sent == {"uav1": 2, "uav2": 0}
+    sender.sent = sender.sent[:2]
+    assert [s[:3] for s in sender.sent] == [("uav1", PLAN_TOPIC, ROLL_PLAN_TYPE)] * 2
+    msg = sender.sent[0][3]
+    start = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    assert start == pytest.approx(GPS0 + 6.0, abs=1e-6)
+    assert msg.round_id == 3 and msg.dt == pytest.approx(0.2) and len(msg.roll) == 10
+    fitted = record.fitted[0]
+    assert fitted is not None and fitted.psi == pytest.approx(0.0, abs=0.05)
+    pose = record.poses[0]
+    # no plan was flying: from its last fix (29, 25) it loiters until the plan starts
+    assert pose is not None and math.dist((pose.x, pose.y), (29.0, 25.0)) < 1.6
+    assert pose.roll == pytest.approx(math.radians(30.0))
+    assert loop.picture.winds and loop.history[-1].entropy_measured > 0
+    assert math.isfinite(loop.history[-1].wind_rmse)
+    assert loop.logs["uav1"].planned_roll(GPS0 + 6.1) is not None
+
+
+def test_no_plans_after_the_uplink_is_cut(tmp_path: Any) -> None:
+    loop, sender, _clock = make_loop(tmp_path, cut_uplink_at_s=4.0)
+    feed_straight_flight(loop, 5.0)
+    record = loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 0)
+    assert record.sent == () and sender.sent == []
+    assert loop.logs["uav1"].planned_roll(GPS0 + 6.1) is None  # it predicts the loiter
+
+
+def test_the_end_folds_in_everything_up_to_the_end(tmp_path: Any) -> None:
+    loop, _sender, _clock = make_loop(tmp_path)
+    feed_straight_flight(loop, 8.0)
+    loop.finish(GPS0 + 6.0)
+    assert loop.picture.winds and max(t for t, *_ in loop.picture.winds) <= GPS0 + 6.0
+    assert loop.picture.steps == 30
