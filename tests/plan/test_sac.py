@@ -147,3 +147,18 @@ def test_shipped_policy_rarely_crashes(preset: str) -> None:
         keep_trajectories=False,
     )
     assert result.to_json()["crash_rate"] <= 0.05
+
+
+def test_select_checkpoint_ships_the_validated_best(trained: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from uavmesh.plan.sac.train import SELECTION_FILE, select_checkpoint
+
+    run = tmp_path / "select"
+    shutil.copytree(trained, run)
+    point = select_checkpoint(tiny_config(run), episodes=2)
+    rows = [json.loads(x) for x in (run / SELECTION_FILE).read_text().splitlines()]
+    assert sorted(r["step"] for r in rows) == [150, 300]
+    best = min(rows, key=lambda r: (r["crash_rate"], -r["reward_mean"]))
+    assert point.step == best["step"]
+    assert json.loads((run / "policy.json").read_text())["selected_from"] == best["checkpoint"]

@@ -47,6 +47,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="Adam learning rate (default: the thesis's 5e-5); with --resume it "
         "changes the rate from the checkpoint on",
     )
+    parser.add_argument(
+        "--select",
+        type=int,
+        default=0,
+        metavar="EPISODES",
+        help="instead of training: re-evaluate the last 10 checkpoints in --out on EPISODES "
+        "validation episodes and export the best (fewest crashes, then most reward)",
+    )
     parser.set_defaults(handler=run_train)
 
 
@@ -54,6 +62,7 @@ def run_train(args: argparse.Namespace) -> int:
     try:
         from uavmesh.plan.sac import TrainConfig, train
         from uavmesh.plan.sac.config import TrainConfigError
+        from uavmesh.plan.sac.train import select_checkpoint
     except ImportError as exc:
         print(
             f"uavmesh train: needs the train extra (pip install -e '.[train]'): {exc}",
@@ -61,7 +70,7 @@ def run_train(args: argparse.Namespace) -> int:
         )
         return EXIT_USAGE
     try:
-        if args.resume and (args.out / "config.json").is_file():
+        if (args.resume or args.select) and (args.out / "config.json").is_file():
             config = TrainConfig.from_json(json.loads((args.out / "config.json").read_text()))
             overrides = {"steps": args.steps}
             if args.learning_rate is not None:
@@ -81,6 +90,10 @@ def run_train(args: argparse.Namespace) -> int:
                 threads=args.threads,
                 **({"learning_rate": args.learning_rate} if args.learning_rate else {}),
             )
+        if args.select:
+            point = select_checkpoint(config, args.select)
+            print(json.dumps({"out": str(config.out), "selected": point.__dict__}))
+            return 0
         result = train(config, resume=args.resume)
     except TrainConfigError as exc:
         print(f"uavmesh train: error: {exc}", file=sys.stderr)

@@ -244,6 +244,58 @@ def train(config: TrainConfig, resume: bool = False) -> TrainResult:
     )
 
 
+SELECTION_FILE = "selection.jsonl"
+SELECTION_SEED = 2_000_000
+
+
+def select_checkpoint(config: TrainConfig, episodes: int, last: int = 10) -> EvalPoint:
+    """Re-evaluate the ``last`` checkpoints on ``episodes`` fresh validation seeds; ship the best.
+
+    The periodic evaluation uses 10 episodes, too few to tell a 0 % from a 10 % crash rate.
+    Here every candidate flies the same larger validation set (seeds disjoint from training
+    evaluation and from ``uavmesh evaluate``'s defaults); the one with the fewest crashes, then
+    the most reward, becomes ``best.zip`` and is exported to ONNX. Results go to
+    ``selection.jsonl``.
+    """
+    torch.set_num_threads(config.threads)
+    candidates = sorted((config.out / CHECKPOINTS).glob("step_*.zip"))[-last:]
+    if not candidates:
+        raise TrainConfigError(f"no checkpoint under {config.out / CHECKPOINTS}")
+    env = make_env(config)
+    seeds = [SELECTION_SEED + i for i in range(episodes)]
+    best: tuple[EvalPoint, Path] | None = None
+    for path in tqdm(candidates, desc="select checkpoint", unit="ckpt"):
+        model = SAC.load(path, device="cpu")
+        rewards, crashes = evaluate_model(model, env, seeds)
+        point = EvalPoint(
+            model.num_timesteps,
+            0.0,
+            float(np.mean(rewards)),
+            float(np.std(rewards)),
+            float(np.mean(crashes)),
+            episodes,
+        )
+        with (config.out / SELECTION_FILE).open("a") as fh:
+            fh.write(json.dumps({**point.__dict__, "checkpoint": path.name}) + "\n")
+        if best is None or _better(point, best[0]):
+            best = (point, path)
+    assert best is not None
+    point, path = best
+    model = SAC.load(path, device="cpu")
+    model.save(config.out / BEST_MODEL)
+    meta = {
+        "preset": config.preset,
+        "window": config.window,
+        "steps": point.step,
+        "seed": config.seed,
+        "best": point.__dict__,
+        "selected_from": path.name,
+    }
+    export_onnx(model, config.out, meta)
+    plot_training(config.out)
+    return point
+
+
 def read_eval(out: Path) -> list[EvalPoint]:
     path = out / EVAL_FILE
     if not path.exists():
