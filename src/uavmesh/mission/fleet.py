@@ -5,7 +5,7 @@ and one module per aircraft, each on a pseudo-terminal driven by the real digi-x
 (:class:`~uavmesh.radio.XBeeTransport`). Each aircraft runs the ``uavmesh uav`` runtime
 (:class:`~uavmesh.uav.UavNode`) in this process on the mission's shared
 :class:`~uavmesh.uav.ScaledClock`, with simulated GPS, wind, PTH and gas sensors reading the
-mission's atmosphere (:mod:`uavmesh.mission.sensors`: stamped at their position's time);
+mission's atmosphere (stamped at their position's time);
 its flight flies the plans that arrive over the mesh and, without one, the geofenced loiter
 of :mod:`uavmesh.mission.failsafe`. :meth:`EmulatedFleet.follow` moves
 each module to its aircraft (cells x 10 m, at flight altitude).
@@ -100,13 +100,11 @@ def relay_position(config: MissionConfig, world: MissionWorld) -> tuple[float, f
 
 def sensor_sections(config: MissionConfig) -> list[dict[str, Any]]:
     """The simulated sensors (GPS, wind and gas stamped at their position's time)."""
-    from uavmesh.mission.sensors import KINDS
-
     return [
-        {"kind": KINDS["gps"], "name": "gps", "rate_hz": config.gps_hz},
-        {"kind": KINDS["wind"], "name": "wind", "rate_hz": config.wind_hz,
+        {"kind": "sim.gps", "name": "gps", "rate_hz": config.gps_hz},
+        {"kind": "sim.wind", "name": "wind", "rate_hz": config.wind_hz,
          "noise": config.wind_noise},
-        {"kind": KINDS["gas"], "name": "gas", "rate_hz": config.gas_hz},
+        {"kind": "sim.gas", "name": "gas", "rate_hz": config.gas_hz},
         {"kind": "sim.pth", "rate_hz": config.pth_hz},
     ]
 

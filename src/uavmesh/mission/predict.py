@@ -6,7 +6,7 @@ can estimate an aircraft's pose without differentiating noisy positions: it flie
 commanded rolls from an unknown pose, which gives the trajectory's shape, and fits that shape
 to the fixes by a rigid 2-D alignment (rotation + translation, least squares, closed form).
 The roll changes on the aircraft's own step grid, which the fixes' stamps show (each fix is
-stamped at the step it reports, :mod:`uavmesh.mission.sensors`).
+stamped at the step it reports, as the simulated sensors do).
 :func:`estimate_pose` returns the pose at the latest fix; :func:`extrapolate` flies it on to
 a plan's start time. Both use the planner's own kinematics (:class:`~uavmesh.plan.Aircraft`).
 """

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -133,7 +134,7 @@ class SimGps(Sensor):
             position_covariance=[variance, 0, 0, 0, variance, 0, 0, 0, 4 * variance],
             position_covariance_type=2,
         )
-        self.fix_pub.publish(msg)
+        self.fix_pub.publish(_at_state_time(self, msg, state))
 
     def publish_pulse(self) -> None:
         edge = float(round(self._pulse_timer.due))  # the pulse is on the whole UTC second
@@ -182,6 +183,14 @@ class SimPth(Sensor):
         )
 
 
+def _at_state_time(sensor: Sensor, msg: Any, state: FlightState) -> Any:
+    """Stamp ``msg`` with the time of the flight state it describes, as a real sensor stamps
+    its epoch: the flight steps every 0.2 s, so "now" can be up to a step after the position,
+    and the ground station locates each measurement by its stamp."""
+    msg.header.stamp = time_msg(sensor.store, state.time)
+    return msg
+
+
 class SimWindConfig(StrictSensorConfig):
     noise: float = Field(default=0.02, ge=0)
     """Standard deviation of each wind component, cells/s."""
@@ -205,14 +214,10 @@ class SimWind(Sensor):
             state.x, state.y, t, rng=self.rng, wind_noise=self.config.noise
         )
         w = float(self.rng.normal(0.0, self.config.noise * CELL_M)) if self.config.noise else 0.0
-        self.pub.publish(
-            self.pub.new(
-                u=sample.u,
-                v=sample.v,
-                w=w,
-                airspeed=self.sim.flight.aircraft.speed * CELL_M,
-            )
+        msg = self.pub.new(
+            u=sample.u, v=sample.v, w=w, airspeed=self.sim.flight.aircraft.speed * CELL_M
         )
+        self.pub.publish(_at_state_time(self, msg, state))
 
 
 class SimGasConfig(StrictSensorConfig):
@@ -242,7 +247,8 @@ class SimGas(Sensor):
         if self.config.noise:
             concentration *= 1.0 + float(self.rng.normal(0.0, self.config.noise))
         ppm = ppm_from_g_m3(max(0.0, concentration), self.config.molar_mass_g_mol)
-        self.pub.publish(self.pub.new(sensor_id=self.config.sensor_id, ppm=ppm))
+        msg = self.pub.new(sensor_id=self.config.sensor_id, ppm=ppm)
+        self.pub.publish(_at_state_time(self, msg, state))
 
 
 def build_simulation(
