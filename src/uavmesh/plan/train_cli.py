@@ -52,8 +52,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         type=int,
         default=0,
         metavar="EPISODES",
-        help="instead of training: re-evaluate the last 10 checkpoints in --out on EPISODES "
+        help="instead of training: re-evaluate the newest checkpoints in --out on EPISODES "
         "validation episodes and export the best (fewest crashes, then most reward)",
+    )
+    parser.add_argument(
+        "--select-last",
+        type=int,
+        default=10,
+        metavar="K",
+        help="with --select: how many of the newest checkpoints compete (default 10)",
     )
     parser.set_defaults(handler=run_train)
 
@@ -91,7 +98,7 @@ def run_train(args: argparse.Namespace) -> int:
                 **({"learning_rate": args.learning_rate} if args.learning_rate else {}),
             )
         if args.select:
-            point = select_checkpoint(config, args.select)
+            point = select_checkpoint(config, args.select, last=args.select_last)
             print(json.dumps({"out": str(config.out), "selected": point.__dict__}))
             return 0
         result = train(config, resume=args.resume)
