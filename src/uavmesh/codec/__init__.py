@@ -3,6 +3,7 @@
 from uavmesh.codec.errors import CodecError, PackError, PayloadSizeError
 from uavmesh.codec.layout import (
     HEADER_SIZE,
+    NUMPY_DTYPES,
     SIGNATURE_SIZE,
     STRUCT_CODES,
     Layout,
@@ -13,6 +14,7 @@ from uavmesh.codec.layout import (
 
 __all__ = [
     "HEADER_SIZE",
+    "NUMPY_DTYPES",
     "SIGNATURE_SIZE",
     "STRUCT_CODES",
     "CodecError",

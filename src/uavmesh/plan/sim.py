@@ -375,6 +375,20 @@ class ExplorationSim:
         self._done = expired or crashed
         return reward, gain, crashed, cell, expired
 
+    def step_alone(self, i: int, action: object) -> tuple[int, int, float, float] | None:
+        """Advance UAV ``i`` alone one step (the others hold still), for planning on a copy.
+
+        Same dynamics as :meth:`step` (fly, clock and decay, measure); returns the measurement
+        ``(cx, cy, u, v)``, or None when the UAV left the map. No terminal rewards.
+        """
+        self._fly(i, action)
+        self._advance_clock()
+        _value, (cx, cy), crashed = self._land(i)
+        if crashed:
+            return None
+        grid = self._wind_grid
+        return cx, cy, float(grid[0, cx, cy]), float(grid[1, cx, cy])
+
     def step(self, actions: Sequence[object]) -> StepOutcome:
         """Advance every live UAV one ``dt`` with its roll action in [-1, 1] (clipped).
 

@@ -35,27 +35,6 @@ class RoundPlan:
     actions: dict[int, list[float]] = field(default_factory=dict)
 
 
-def _fly_alone(
-    world: ExplorationSim, i: int, action: float
-) -> tuple[int, int, float, float] | None:
-    """Step UAV ``i`` alone on a private prediction; its measurement, or None if it left the map.
-
-    Uses the simulator's own step pieces (fly, clock, measure) so the prediction follows
-    exactly the dynamics the real step will apply.
-    """
-    world._fly(i, action)
-    world._advance_clock()
-    ac = world.aircraft[i]
-    cx, cy = round(ac.x), round(ac.y)
-    nx, ny = world.preset.shape
-    if not (0 <= cx < nx and 0 <= cy < ny):
-        return None
-    u, v = float(world.wind_grid[0, cx, cy]), float(world.wind_grid[1, cx, cy])
-    assert world.belief is not None
-    world.belief.measure(cx, cy, u, v)
-    return cx, cy, u, v
-
-
 class TurnTakingPlanner:
     """Implements the :class:`~uavmesh.plan.policies.Planner` protocol with turn-taking."""
 
@@ -126,7 +105,7 @@ class TurnTakingPlanner:
         for _ in range(length):
             action = float(policy.act(world.observe(i), planned_ctx))
             actions.append(action)
-            measured = _fly_alone(world, i, action)
+            measured = world.step_alone(i, action)
             if measured is None:  # predicted to leave the map: keep the last command
                 actions.extend([action] * (length - len(actions)))
                 break

@@ -2,50 +2,23 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
-from uavmesh.codec import STRUCT_CODES
+from uavmesh.codec import NUMPY_DTYPES, STRUCT_CODES, stamp_from_gps
 from uavmesh.uav.errors import PublishError
 
 HEADER_TYPE = "std_msgs/msg/Header"
 TIME_TYPE = "builtin_interfaces/msg/Time"
 TIME_REFERENCE_TYPE = "sensor_msgs/msg/TimeReference"
 
-_NUMPY = {
-    "bool": np.bool_,
-    "byte": np.uint8,
-    "octet": np.uint8,
-    "char": np.uint8,
-    "uint8": np.uint8,
-    "int8": np.int8,
-    "int16": np.int16,
-    "uint16": np.uint16,
-    "int32": np.int32,
-    "uint32": np.uint32,
-    "int64": np.int64,
-    "uint64": np.uint64,
-    "float32": np.float32,
-    "float64": np.float64,
-}
-
-
-def split_time(seconds: float) -> tuple[int, int]:
-    """``(sec, nanosec)`` of a time in seconds, ``0 <= nanosec < 1e9``."""
-    sec = math.floor(seconds)
-    nsec = round((seconds - sec) * 1e9)
-    if nsec >= 1_000_000_000:
-        sec, nsec = sec + 1, nsec - 1_000_000_000
-    return int(sec), int(nsec)
-
 
 def time_msg(store: Typestore, seconds: float) -> Any:
     """A ``builtin_interfaces/msg/Time`` for ``seconds``."""
-    sec, nsec = split_time(seconds)
+    sec, nsec = stamp_from_gps(seconds)
     return store.types[TIME_TYPE](sec=sec, nanosec=nsec)
 
 
@@ -87,7 +60,7 @@ def _default(store: Typestore, desc: tuple[Any, Any]) -> Any:
     (inner_node, inner_detail), length = detail
     count = length if node == Nodetype.ARRAY else 0
     if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
-        return np.zeros(count, dtype=_NUMPY[inner_detail[0]])
+        return np.zeros(count, dtype=NUMPY_DTYPES[STRUCT_CODES[inner_detail[0]]])
     return [_default(store, (inner_node, inner_detail)) for _ in range(count)]
 
 
@@ -97,7 +70,7 @@ def _coerce(store: Typestore, desc: tuple[Any, Any], value: Any) -> Any:
     if node in (Nodetype.ARRAY, Nodetype.SEQUENCE) and not isinstance(value, np.ndarray):
         inner_node, inner_detail = detail[0]
         if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
-            return np.asarray(value, dtype=_NUMPY[inner_detail[0]])
+            return np.asarray(value, dtype=NUMPY_DTYPES[STRUCT_CODES[inner_detail[0]]])
     return value
 
 
