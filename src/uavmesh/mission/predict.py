@@ -13,6 +13,7 @@ a plan's start time. Both use the planner's own kinematics (:class:`~uavmesh.pla
 
 from __future__ import annotations
 
+import bisect
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -78,36 +79,71 @@ class CommandLog:
         """A GPS time at which the aircraft updates its roll (its step grid is ``phase + k dt``);
         None: it updates at the start of every flown interval."""
         self.plans: list[Plan] = []
+        """Sorted by start; among equal starts, in the order sent (the newer wins)."""
+        self._starts: list[float] = []
+        self._longest = 0.0
         self.lost: set[Plan] = set()
         """Plans the fixes show were not flown (lost on the way): the loiter flew instead."""
 
     def add(self, plan: Plan) -> None:
         """A sent plan (newer plans override older ones from their start, as on board)."""
-        self.plans = [p for p in self.plans if p.end > plan.start - KEEP_S] + [plan]
+        keep = bisect.bisect_left(self._starts, plan.start - KEEP_S - self._longest)
+        if keep:  # older plans end before anything the fits ever look at
+            del self.plans[:keep], self._starts[:keep]
+        at = bisect.bisect_right(self._starts, plan.start)
+        self.plans.insert(at, plan)
+        self._starts.insert(at, plan.start)
+        self._longest = max(self._longest, plan.end - plan.start)
+
+    def _started_by(self, t: float) -> int:
+        """How many plans start at or before ``t`` (the newest candidates for ``t``)."""
+        return bisect.bisect_right(self._starts, t)
 
     def planned_roll(self, t: float) -> float | None:
-        for plan in reversed(self.plans):
-            if plan in self.lost:
-                continue
+        """The roll commanded for GPS time ``t``, or None where no plan (not lost) flies.
+
+        Only plans that started within the longest plan's length before ``t`` can cover it,
+        so the lookup costs the same at any point of a mission (it runs on every predicted
+        step: a walk over every plan ever sent slowed long missions down).
+        """
+        for i in range(self._started_by(t) - 1, -1, -1):
+            plan = self.plans[i]
+            if plan.start < t - self._longest:
+                break
             roll = plan.roll_at(t)
-            if roll is not None:
-                return float(np.clip(roll, -self.loiter.max_roll, self.loiter.max_roll))
+            if roll is not None and plan not in self.lost:
+                limit = self.loiter.max_roll
+                return min(max(float(roll), -limit), limit)
         return None
 
     def overlapping(self, t0: float, t1: float) -> list[Plan]:
         """The plans (not known lost) flying some time in ``[t0, t1]``, newest first."""
-        return [p for p in reversed(self.plans)
-                if p not in self.lost and p.start <= t1 and p.end > t0]
+        out = []
+        for i in range(self._started_by(t1) - 1, -1, -1):
+            plan = self.plans[i]
+            if plan.start < t0 - self._longest:
+                break
+            if plan.end > t0 and plan not in self.lost:
+                out.append(plan)
+        return out
 
     def roll_before(self, t: float) -> float:
         """The roll flown just before ``t`` (planned, else the loiter's initial left turn)."""
         roll = self.planned_roll(t - self.dt)
         if roll is not None:
             return roll
-        older = [p for p in self.plans if p.end <= t and p not in self.lost]
-        if older and older[-1].rolls[-1] < 0:
+        latest = self._latest_ended(t)
+        if latest is not None and latest.rolls[-1] < 0:
             return -self.loiter.loiter_roll
         return self.loiter.loiter_roll
+
+    def _latest_ended(self, t: float) -> Plan | None:
+        """The last-sent plan (not lost) that ended by ``t``."""
+        for i in range(self._started_by(t) - 1, -1, -1):
+            plan = self.plans[i]
+            if plan.end <= t and plan not in self.lost:
+                return plan
+        return None
 
     def loiter_law(self, pose: Pose) -> float:
         """The on-board loiter (geofenced): needs the pose in map coordinates."""
