@@ -25,9 +25,9 @@ from typing import Any
 
 from uavmesh.codec import compile_layout
 from uavmesh.ground.capture import format_line
-from uavmesh.ground.pgtemp import TempPostgres, find_bindir
 from uavmesh.ground.replay import replay_capture
 from uavmesh.ground.store import open_store
+from uavmesh.ground.testing import TempPostgres, find_bindir
 from uavmesh.link import DataFrame, HostnameFrame, SpecFrame
 from uavmesh.msgs import load_store
 

@@ -9,8 +9,8 @@ from typing import Any
 import pytest
 
 from uavmesh.codec import Layout, compile_layout
-from uavmesh.ground.pgtemp import TempPostgres, find_bindir
-from uavmesh.ground.store import SqlStore, open_store
+from uavmesh.ground.store import Store, open_store
+from uavmesh.ground.testing import TempPostgres, find_bindir
 from uavmesh.msgs import load_store
 
 
@@ -43,6 +43,6 @@ def store_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
 
 
 @pytest.fixture
-def store(store_url: str) -> Iterator[SqlStore]:
+def store(store_url: str) -> Iterator[Store]:
     with open_store(store_url) as opened:
         yield opened

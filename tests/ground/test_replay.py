@@ -15,7 +15,7 @@ from uavmesh.codec import SIGNATURE_SIZE, Layout, compile_layout
 from uavmesh.ground import CaptureReader, link_stats, open_store
 from uavmesh.ground.capture import format_line, parse_line
 from uavmesh.ground.replay import replay_capture
-from uavmesh.ground.store import SqlStore
+from uavmesh.ground.store import Store
 from uavmesh.link import DataFrame, HostnameFrame, Signer, SpecFrame, encode
 
 UAV1 = 0x0013A20040000001
@@ -102,7 +102,7 @@ def gas(typestore: Any) -> Layout:
     return compile_layout(typestore, "environ_msgs/msg/Gas")
 
 
-def stats_of(store: SqlStore) -> dict[tuple[str, str], dict[str, Any]]:
+def stats_of(store: Store) -> dict[tuple[str, str], dict[str, Any]]:
     return {(s.uav, s.topic): s.as_dict() for s in link_stats(store)}
 
 
@@ -112,7 +112,7 @@ def check_expected(stats: dict[tuple[str, str], dict[str, Any]]) -> None:
         assert got == expected, key
 
 
-def test_replay_yields_exact_statistics(tmp_path: Path, store: SqlStore, typestore: Any,
+def test_replay_yields_exact_statistics(tmp_path: Path, store: Store, typestore: Any,
                                         pth: Layout, gas: Layout) -> None:
     builder = CaptureBuilder(tmp_path / "flight.jsonl")
     build_flight(builder, pth, gas)
@@ -139,7 +139,7 @@ def test_replay_yields_exact_statistics(tmp_path: Path, store: SqlStore, typesto
     assert store.count() == 361
 
 
-def test_replay_of_a_signed_capture(tmp_path: Path, store: SqlStore, typestore: Any) -> None:
+def test_replay_of_a_signed_capture(tmp_path: Path, store: Store, typestore: Any) -> None:
     signer = Signer(KEY)
     layout = compile_layout(typestore, "environ_msgs/msg/Pth", trailer=SIGNATURE_SIZE)
     builder = CaptureBuilder(tmp_path / "signed.jsonl", signer)

@@ -15,7 +15,7 @@ import pytest
 from uavmesh.ground import LinkEvent, Row, Sample, StationError, link_stats, open_store
 from uavmesh.ground.replay import replay_capture
 from uavmesh.ground.station import GroundStation
-from uavmesh.ground.store import SqlStore
+from uavmesh.ground.store import Store
 from uavmesh.radio import LoopbackNetwork
 
 from .uavsim import SimUav
@@ -53,7 +53,7 @@ def publish(uav: SimUav, code: int, indices: range, t0: float = 5000.0) -> int:
     return sent
 
 
-def test_uplink_samples_become_rows(network: LoopbackNetwork, store: SqlStore,
+def test_uplink_samples_become_rows(network: LoopbackNetwork, store: Store,
                                     typestore: Any) -> None:
     ground = network.join(name="ground")
     live: list[Row] = []
@@ -75,7 +75,7 @@ def test_uplink_samples_become_rows(network: LoopbackNetwork, store: SqlStore,
     assert (stats.packets, stats.drops, stats.duplicates) == (300, 0, 0)
 
 
-def test_duplicates_and_unknown_frames_are_recorded(network: LoopbackNetwork, store: SqlStore,
+def test_duplicates_and_unknown_frames_are_recorded(network: LoopbackNetwork, store: Store,
                                                     typestore: Any) -> None:
     ground = network.join(name="ground")
     with GroundStation(ground, store, typestore, max_delay=0.01) as station:
@@ -128,7 +128,7 @@ def test_restart_recovery_with_a_live_uav(network: LoopbackNetwork, store_url: s
         assert [r.fields["pressure"] for r in rows[:100]] == [1000.0 + k for k in range(100)]
 
 
-def test_downlink_plan_reaches_the_uav(network: LoopbackNetwork, store: SqlStore,
+def test_downlink_plan_reaches_the_uav(network: LoopbackNetwork, store: Store,
                                        typestore: Any) -> None:
     ground = network.join(name="ground")
     plan_type = typestore.types[PLAN]
@@ -164,7 +164,7 @@ def test_downlink_plan_reaches_the_uav(network: LoopbackNetwork, store: SqlStore
 class BlockedStore:
     """A store whose writes wait until released: the radio thread must not wait with them."""
 
-    def __init__(self, inner: SqlStore) -> None:
+    def __init__(self, inner: Store) -> None:
         self.inner = inner
         self.feed = inner.feed
         self.release = threading.Event()
@@ -176,7 +176,7 @@ class BlockedStore:
         return self.inner.write(samples, events)
 
 
-def test_receive_callback_never_waits_for_the_store(network: LoopbackNetwork, store: SqlStore,
+def test_receive_callback_never_waits_for_the_store(network: LoopbackNetwork, store: Store,
                                                     typestore: Any) -> None:
     ground = network.join(name="ground")
     blocked = BlockedStore(store)

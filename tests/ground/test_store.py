@@ -13,8 +13,8 @@ import pytest
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground import LinkEvent, Row, Sample, open_store
 from uavmesh.ground.errors import StoreError, StoreMissingError, StoreUrlError
-from uavmesh.ground.schema import MAX_IDENTIFIER, TableSpec
-from uavmesh.ground.store import SqlStore, parse_url
+from uavmesh.ground.store import Store, parse_url
+from uavmesh.ground.store.tables import MAX_IDENTIFIER, TableSpec
 from uavmesh.msgs import load_store
 
 from .helpers import pth_sample, pth_series, write_msg_dir
@@ -34,7 +34,7 @@ EXTREMES: dict[str, Any] = {
 }
 
 
-def test_every_primitive_round_trips(store: SqlStore, all_types: Layout) -> None:
+def test_every_primitive_round_trips(store: Store, all_types: Layout) -> None:
     values = tuple(EXTREMES[name] for name in all_types.fields)
     assert store.write([Sample(all_types, "uav1", "all", 50.0, 50.5, 3, values)]) == 1
     (row,) = store.query()
@@ -51,7 +51,7 @@ def test_every_primitive_round_trips(store: SqlStore, all_types: Layout) -> None
     assert all(len(c.encode()) <= MAX_IDENTIFIER for c in TableSpec.for_layout(all_types).columns)
 
 
-def test_writes_are_idempotent(store: SqlStore, pth: Layout) -> None:
+def test_writes_are_idempotent(store: Store, pth: Layout) -> None:
     samples = pth_series(pth, 1200)
     assert store.write(samples[:700]) == 700
     assert store.write(samples) == 500
@@ -61,11 +61,11 @@ def test_writes_are_idempotent(store: SqlStore, pth: Layout) -> None:
     assert store.write([pth_sample(pth, samples[0].seq, samples[0].t, delay=9.0)]) == 0
 
 
-def test_same_seq_at_another_time_is_a_new_row(store: SqlStore, pth: Layout) -> None:
+def test_same_seq_at_another_time_is_a_new_row(store: Store, pth: Layout) -> None:
     assert store.write([pth_sample(pth, 5, 10.0), pth_sample(pth, 5, 35.6)]) == 2
 
 
-def test_query_filters_and_orders(store: SqlStore, pth: Layout, typestore: Any) -> None:
+def test_query_filters_and_orders(store: Store, pth: Layout, typestore: Any) -> None:
     gas = compile_layout(typestore, "environ_msgs/msg/Gas")
     store.write(pth_series(pth, 10, uav="a", t0=0.0, period=1.0)
                 + pth_series(pth, 10, uav="b", t0=0.5, period=1.0))
@@ -82,12 +82,12 @@ def test_query_filters_and_orders(store: SqlStore, pth: Layout, typestore: Any) 
     assert [r.type for r in store.query(type="environ_msgs/msg/Gas")] == ["environ_msgs/msg/Gas"]
 
 
-def test_delay_is_never_clamped(store: SqlStore, pth: Layout) -> None:
+def test_delay_is_never_clamped(store: Store, pth: Layout) -> None:
     store.write([pth_sample(pth, 0, 100.0, delay=-0.25)])
     assert store.query()[0].delay == pytest.approx(-0.25)
 
 
-def test_latest_is_the_newest_sample_time(store: SqlStore, pth: Layout) -> None:
+def test_latest_is_the_newest_sample_time(store: Store, pth: Layout) -> None:
     store.write([pth_sample(pth, 2, 20.0, pressure=2.0), pth_sample(pth, 1, 10.0, pressure=1.0)])
     store.write([pth_sample(pth, 0, 5.0, pressure=0.5)])  # late arrival: not the latest
     store.write([pth_sample(pth, 0, 1.0, uav="uav2", pressure=9.0)])
@@ -99,7 +99,7 @@ def test_latest_is_the_newest_sample_time(store: SqlStore, pth: Layout) -> None:
     assert store.latest(uav="uav1", topic="pth")[0].fields["pressure"] == 3.0
 
 
-def test_events_are_idempotent_and_totalled(store: SqlStore) -> None:
+def test_events_are_idempotent_and_totalled(store: Store) -> None:
     events = [LinkEvent("duplicate", 1.0, "uav1", "pth", 4, 0.9),
               LinkEvent("bad_frame", 2.0, "uav1", detail="short"),
               LinkEvent("bad_frame", 3.0, "uav1", detail="short")]
@@ -111,7 +111,7 @@ def test_events_are_idempotent_and_totalled(store: SqlStore) -> None:
 
 
 def test_a_failed_batch_leaves_nothing_and_the_store_usable(
-    store: SqlStore, pth: Layout, typestore: Any
+    store: Store, pth: Layout, typestore: Any
 ) -> None:
     gas = compile_layout(typestore, "environ_msgs/msg/Gas")
     broken = Sample(gas, "uav1", "gas", 1.0, 1.1, 0, (1,))  # one value short
@@ -134,7 +134,7 @@ def test_reopen_keeps_schema_and_rows(store_url: str, pth: Layout, all_types: La
         assert len(reader.query()) == 8
 
 
-def test_two_layouts_of_one_topic_get_two_tables(store: SqlStore, typestore: Any) -> None:
+def test_two_layouts_of_one_topic_get_two_tables(store: Store, typestore: Any) -> None:
     full = compile_layout(typestore, "sensor_msgs/msg/NavSatFix")
     cut = compile_layout(typestore, "sensor_msgs/msg/NavSatFix", max_payload=40)
     assert full.digest != cut.digest
@@ -145,7 +145,7 @@ def test_two_layouts_of_one_topic_get_two_tables(store: SqlStore, typestore: Any
     assert [len(r.fields) for r in rows] == [15, 5]
 
 
-def test_callback_subscription_sees_committed_rows(store: SqlStore, pth: Layout) -> None:
+def test_callback_subscription_sees_committed_rows(store: Store, pth: Layout) -> None:
     seen: list[Row] = []
     only_b: list[Row] = []
     sub = store.feed.subscribe(seen.append)
@@ -159,7 +159,7 @@ def test_callback_subscription_sees_committed_rows(store: SqlStore, pth: Layout)
     assert len(seen) == 5 and len(only_b) == 2
 
 
-def test_async_subscription(store: SqlStore, pth: Layout) -> None:
+def test_async_subscription(store: Store, pth: Layout) -> None:
     async def consume() -> list[Row]:
         async with store.feed.rows(uav="a") as live:
             loop = asyncio.get_running_loop()
@@ -171,7 +171,7 @@ def test_async_subscription(store: SqlStore, pth: Layout) -> None:
     assert [r.seq for r in rows] == [0, 1, 2, 3] and {r.uav for r in rows} == {"a"}
 
 
-def test_no_publication_without_commit(store: SqlStore, pth: Layout, typestore: Any) -> None:
+def test_no_publication_without_commit(store: Store, pth: Layout, typestore: Any) -> None:
     seen: list[Row] = []
     store.feed.subscribe(seen.append)
     gas = compile_layout(typestore, "environ_msgs/msg/Gas")
@@ -180,7 +180,7 @@ def test_no_publication_without_commit(store: SqlStore, pth: Layout, typestore: 
     assert seen == []
 
 
-def test_integrity_check(store: SqlStore, pth: Layout) -> None:
+def test_integrity_check(store: Store, pth: Layout) -> None:
     store.write(pth_series(pth, 10))
     assert store.integrity_check() == ["ok"]
 

@@ -9,7 +9,7 @@ import pytest
 
 from uavmesh.codec import Layout
 from uavmesh.ground import BatchWriter, Commit, LinkEvent, Sample, StoreError
-from uavmesh.ground.store import SqlStore
+from uavmesh.ground.store import Store
 
 from .helpers import pth_series
 
@@ -134,7 +134,7 @@ def test_live_pending_is_bounded_when_the_store_is_stuck(pth: Layout) -> None:
     assert writer.committed_samples + writer.lost == 200
 
 
-def test_writer_on_a_real_store(store: SqlStore, pth: Layout) -> None:
+def test_writer_on_a_real_store(store: Store, pth: Layout) -> None:
     writer = BatchWriter(store, max_rows=100)
     for sample in pth_series(pth, 250):
         writer.add(sample)

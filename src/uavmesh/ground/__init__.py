@@ -2,12 +2,14 @@
 feed, link statistics, capture and replay.
 
 - :func:`open_store` (``sqlite:///PATH`` or ``postgresql://...``) -> a :class:`Store`:
-  ``write``, ``query``, ``latest``, ``streams``, ``events``, ``feed`` (live rows).
+  ``write``, ``query``, ``latest``, ``streams``, ``events``, ``feed`` (live rows). Backends
+  are registered by URL scheme in :mod:`uavmesh.ground.store`.
 - :class:`GroundStation`: a transport in, rows out, ``send()`` for downlink messages.
 - :func:`replay_capture`: ingest a JSON Lines capture exactly as if live.
 - :func:`link_stats`: drops, duplicates, bad frames and delays per UAV and topic.
 
 Names are imported on first use, so ``uavmesh --help`` does not load the store machinery.
+Test helpers (a throw-away PostgreSQL server) live in :mod:`uavmesh.ground.testing`.
 """
 
 from __future__ import annotations
@@ -30,7 +32,6 @@ if TYPE_CHECKING:
     from uavmesh.ground.export import export_csv, export_mcap
     from uavmesh.ground.feed import Feed, LiveRows, Subscription
     from uavmesh.ground.ingest import Ingestor
-    from uavmesh.ground.pgtemp import TempPostgres
     from uavmesh.ground.replay import ReplayResult, replay_capture
     from uavmesh.ground.schema import EventKind, LinkEvent, Row, Sample, StreamInfo
     from uavmesh.ground.station import GroundStation, StationStatus
@@ -46,7 +47,6 @@ _WHERE = {
     "export_csv": "export", "export_mcap": "export",
     "Feed": "feed", "LiveRows": "feed", "Subscription": "feed",
     "Ingestor": "ingest",
-    "TempPostgres": "pgtemp",
     "ReplayResult": "replay", "replay_capture": "replay",
     "EventKind": "schema", "LinkEvent": "schema", "Row": "schema", "Sample": "schema",
     "StreamInfo": "schema",
@@ -87,7 +87,6 @@ __all__ = [
     "StoreUrlError",
     "StreamInfo",
     "Subscription",
-    "TempPostgres",
     "count_drops",
     "export_csv",
     "export_mcap",

@@ -59,16 +59,9 @@ class StoreConfig(_Section):
             parsed = parse_url(value)
         except StoreUrlError as exc:
             raise ValueError(str(exc)) from None
-        if parsed.backend == "postgresql" and _has_password(parsed.target):
+        if parsed.has_password:
             raise ValueError("must not contain a password: use store.password_file or PGPASSWORD")
         return value
-
-
-def _has_password(url: str) -> bool:
-    from urllib.parse import parse_qs, urlsplit
-
-    parts = urlsplit(url)
-    return parts.password is not None or "password" in parse_qs(parts.query)
 
 
 class CaptureConfig(_Section):

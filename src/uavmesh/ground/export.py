@@ -18,8 +18,8 @@ from typing import Any
 
 from uavmesh.codec import HEADER_SIZE, Layout, compile_layout
 from uavmesh.ground.errors import ExportError
-from uavmesh.ground.schema import ROW_KEYS, Row, StreamInfo, TableSpec
-from uavmesh.ground.store import SqlStore
+from uavmesh.ground.schema import ROW_KEYS, Row, StreamInfo
+from uavmesh.ground.store import Store, TableSpec
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +45,7 @@ def _ns(seconds: float) -> int:
     return max(0, round(seconds * 1e9))
 
 
-def export_mcap(store: SqlStore, path: Path, typestore: Any) -> int:
+def export_mcap(store: Store, path: Path, typestore: Any) -> int:
     """Write every stream of ``store`` to the MCAP file ``path``; return messages written."""
     from mcap.writer import CompressionType, Writer
 
@@ -72,7 +72,7 @@ def export_mcap(store: SqlStore, path: Path, typestore: Any) -> int:
     return written
 
 
-def _write_stream(writer: Any, channel: int, store: SqlStore, stream: StreamInfo,
+def _write_stream(writer: Any, channel: int, store: Store, stream: StreamInfo,
                   layout: Layout, typestore: Any) -> int:
     count = 0
     for row in store.stream_rows(stream):
@@ -101,7 +101,7 @@ def write_csv(handle: Any, rows: Sequence[Row]) -> None:
     writer.writerows(flat)
 
 
-def export_csv(store: SqlStore, directory: Path) -> list[Path]:
+def export_csv(store: Store, directory: Path) -> list[Path]:
     """One CSV per stream in ``directory``; return the files written."""
     directory.mkdir(parents=True, exist_ok=True)
     streams = store.streams()

@@ -14,7 +14,7 @@ from typing import Any
 
 from uavmesh.ground.config import GroundConfig, load_config, load_signing_key
 from uavmesh.ground.errors import GroundConfigError
-from uavmesh.ground.store import SqlStore, open_store
+from uavmesh.ground.store import Store, open_store, store_options
 from uavmesh.timescale import unix_to_gps
 
 log = logging.getLogger(__name__)
@@ -28,11 +28,14 @@ def _config(args: argparse.Namespace) -> GroundConfig:
     return load_config(args.config) if args.config is not None else GroundConfig()
 
 
-def _open(config: GroundConfig, db: str | None) -> SqlStore:
+def _open(config: GroundConfig, db: str | None) -> Store:
+    """Open the store, passing each configured option only to a backend that takes it."""
     url = db or config.store.db
-    sqlite = not url.startswith(("postgresql://", "postgres://"))
-    return open_store(url, synchronous=config.store.synchronous if sqlite else None,
-                      password=None if sqlite else config.db_password())
+    takes = store_options(url)
+    return open_store(
+        url, synchronous=config.store.synchronous if "synchronous" in takes else None,
+        password=config.db_password() if "password" in takes else None,
+    )
 
 
 def _signer(config: GroundConfig) -> Any:

@@ -33,13 +33,12 @@ def check_db(url: str | None) -> str | None:
     if url is None:
         return None
     from uavmesh.ground.errors import StoreUrlError
-    from uavmesh.ground.store import parse_url
+    from uavmesh.ground.store import store_file
 
     try:
-        parsed = parse_url(url)
+        path = store_file(url)
     except StoreUrlError as exc:
         return str(exc)
-    path = Path(parsed.target)
-    if parsed.backend == "sqlite" and path.exists() and path.stat().st_size > 0:
+    if path is not None and path.exists() and path.stat().st_size > 0:
         return f"{path} exists: refusing to add this mission to it (choose another --db)"
     return None

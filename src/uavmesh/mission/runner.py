@@ -230,6 +230,7 @@ class Mission:
     def _finish(self, live: _Live, world: MissionWorld, end: float,
                 interrupted: bool) -> MissionResult:
         from uavmesh.ground.stats import link_stats
+        from uavmesh.ground.store import store_file
         from uavmesh.plan.wind_estimate import wind_rmse
 
         live.loop.finish(end)
@@ -256,8 +257,9 @@ class Mission:
         data = self._report_data(live, world, end, plume, links)
         result.files = write_report(result, data, live.store)
         result.files["summary"] = self.config.out_dir / "summary.json"
-        if self.config.db.startswith("sqlite:///"):
-            result.files["database"] = Path(self.config.db.removeprefix("sqlite:///"))
+        database = store_file(self.config.db)
+        if database is not None:
+            result.files["database"] = database
         result.files["flights"] = self.config.flights_dir
         result.write_summary(self.config.out_dir / "summary.json")
         return result

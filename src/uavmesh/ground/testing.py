@@ -1,4 +1,4 @@
-"""A throw-away PostgreSQL server on a unix socket, for tests and benchmarks.
+"""Test helpers: a throw-away PostgreSQL server on a unix socket, for tests and benchmarks.
 
 ``with TempPostgres() as pg: store = open_store(pg.url())``. It runs ``initdb`` into a fresh
 temporary directory and starts the server with ``pg_ctl`` listening on a unix socket only
@@ -20,6 +20,8 @@ import tempfile
 from pathlib import Path
 
 from uavmesh.ground.errors import PostgresUnavailableError
+
+__all__ = ["TempPostgres", "find_bindir"]
 
 log = logging.getLogger(__name__)
 

@@ -13,16 +13,30 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
-from uavmesh.ground.errors import StoreError, StoreMissingError
-from uavmesh.ground.schema import FIXED_COLUMNS, TableSpec, quote, wrap_u64
-from uavmesh.ground.store import SqlStore, StoreUrl
+from uavmesh.ground.errors import StoreError, StoreMissingError, StoreUrlError
+from uavmesh.ground.store.registry import OpenOptions
+from uavmesh.ground.store.sql import SqlStore
+from uavmesh.ground.store.tables import FIXED_COLUMNS, TableSpec, quote, wrap_u64
+from uavmesh.ground.store.url import StoreUrl
 
 log = logging.getLogger(__name__)
 
 BUSY_TIMEOUT_S = 5.0
+SYNCHRONOUS_MODES = ("NORMAL", "FULL")
 
 _INTEGER = "INTEGER NOT NULL"
 _REAL = "REAL"  # nullable: SQLite stores NaN as NULL
+
+
+def open_sqlite(url: StoreUrl, options: OpenOptions) -> SqliteStore:
+    """The registry's factory: ``synchronous`` from the options, else the URL, else NORMAL."""
+    url_options = dict(url.options)
+    mode = (options.synchronous or url_options.pop("synchronous", "NORMAL")).upper()
+    if url_options:
+        raise StoreUrlError(f"unknown SQLite URL option(s): {', '.join(url_options)}")
+    if mode not in SYNCHRONOUS_MODES:
+        raise StoreUrlError(f"synchronous={mode!r}: expected NORMAL or FULL")
+    return SqliteStore(url, create=options.create, synchronous=mode)
 
 
 class SqliteStore(SqlStore):

@@ -15,12 +15,19 @@ from typing import Any, ClassVar
 import psycopg
 
 from uavmesh.ground.errors import StoreError, StoreMissingError
-from uavmesh.ground.schema import FIXED_COLUMNS, TableSpec, quote
-from uavmesh.ground.store import SqlStore, StoreUrl
+from uavmesh.ground.store.registry import OpenOptions
+from uavmesh.ground.store.sql import SqlStore
+from uavmesh.ground.store.tables import FIXED_COLUMNS, TableSpec, quote
+from uavmesh.ground.store.url import StoreUrl
 
 log = logging.getLogger(__name__)
 
 CONNECT_TIMEOUT_S = 10
+
+
+def open_postgres(url: StoreUrl, options: OpenOptions) -> PostgresStore:
+    """The registry's factory."""
+    return PostgresStore(url, create=options.create, password=options.password)
 
 
 class PostgresStore(SqlStore):

@@ -1,7 +1,4 @@
-"""The time-series store: one interface, two backends behind one URL.
-
-``open_store("sqlite:///flight.sqlite")`` (the default, ``./uavmesh.sqlite``) or
-``open_store("postgresql://user@host/db")``. Both keep
+"""The SQL machinery the SQLite and PostgreSQL backends share. Both keep
 
 - one data table per (message type, layout digest): ``uav, topic, t, t_rx, delay, seq`` and one
   typed column per dotted field, with the primary key ``(uav, topic, t, seq)``: unique on
@@ -22,124 +19,19 @@ import logging
 import threading
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol, runtime_checkable
-from urllib.parse import parse_qsl, urlsplit, urlunsplit
+from typing import Any, ClassVar
 
 from uavmesh.codec import Layout
-from uavmesh.ground.errors import StoreError, StoreUrlError
+from uavmesh.ground.errors import StoreError
 from uavmesh.ground.feed import Feed
-from uavmesh.ground.schema import (
-    FIXED_COLUMNS,
-    LinkEvent,
-    Row,
-    Sample,
-    StreamInfo,
-    TableSpec,
-    quote,
-)
+from uavmesh.ground.schema import LinkEvent, Row, Sample, StreamInfo
+from uavmesh.ground.store.tables import FIXED_COLUMNS, TableSpec, quote
+from uavmesh.ground.store.url import StoreUrl
 
 log = logging.getLogger(__name__)
 
-DEFAULT_URL = "sqlite:///uavmesh.sqlite"
-SYNCHRONOUS_MODES = ("NORMAL", "FULL")
-
 EVENT_COLUMNS = ("kind", "uav", "topic", "seq", "t", "t_rx", "detail", "count")
 LATEST_COLUMNS = ("uav", "topic", "type", "digest", "t", "t_rx", "delay", "seq", "fields")
-
-
-@runtime_checkable
-class Store(Protocol):
-    """What every backend offers. Open one with :func:`open_store`."""
-
-    url: str
-    feed: Feed
-
-    def write(self, samples: Sequence[Sample], events: Sequence[LinkEvent] = ()) -> int: ...
-
-    def query(
-        self, *, uav: str | None = None, topic: str | None = None, since: float | None = None,
-        until: float | None = None, type: str | None = None, limit: int | None = None,
-    ) -> list[Row]: ...
-
-    def latest(self, *, uav: str | None = None, topic: str | None = None) -> list[Row]: ...
-
-    def streams(self) -> list[StreamInfo]: ...
-
-    def series(self, uav: str, topic: str) -> list[tuple[float, int, float]]: ...
-
-    def events(self, *, uav: str | None = None, kind: str | None = None) -> list[LinkEvent]: ...
-
-    def event_totals(self) -> dict[tuple[str, str, str], int]: ...
-
-    def integrity_check(self) -> list[str]: ...
-
-    def close(self) -> None: ...
-
-
-@dataclass(frozen=True)
-class StoreUrl:
-    """A parsed store URL: ``backend`` is ``sqlite`` or ``postgresql``."""
-
-    backend: str
-    target: str  # the SQLite path, or the libpq conninfo URL
-    options: dict[str, str]
-
-    @property
-    def redacted(self) -> str:
-        """The URL without a password, for logs and messages."""
-        if self.backend == "sqlite":
-            return f"sqlite:///{self.target}"
-        parts = urlsplit(self.target)
-        if parts.password is None:
-            return self.target
-        netloc = parts.netloc.replace(f":{parts.password}@", ":***@", 1)
-        return urlunsplit(parts._replace(netloc=netloc))
-
-
-def parse_url(url: str | None) -> StoreUrl:
-    """Parse a store URL; a bare path ending in ``.sqlite``/``.db`` means SQLite."""
-    url = url or DEFAULT_URL
-    if url.startswith(("postgresql://", "postgres://")):
-        return StoreUrl("postgresql", url, {})
-    if url.startswith("sqlite://"):
-        rest = url[len("sqlite://"):]
-        path, _, query = rest.partition("?")
-        if not path.startswith("/") or len(path) < 2:
-            raise StoreUrlError(f"{url!r}: write sqlite:///relative/path or sqlite:////absolute/path")
-        options = dict(parse_qsl(query, keep_blank_values=True))
-        return StoreUrl("sqlite", path[1:], options)
-    if "://" not in url and url.endswith((".sqlite", ".sqlite3", ".db")):
-        return StoreUrl("sqlite", url, {})
-    raise StoreUrlError(f"{url!r}: expected sqlite:///PATH or postgresql://... (a libpq URL)")
-
-
-def open_store(
-    url: str | None = None, *, create: bool = True, synchronous: str | None = None,
-    password: str | None = None,
-) -> SqlStore:
-    """Open (and with ``create``, initialise) the store at ``url``.
-
-    ``synchronous`` (SQLite only): ``NORMAL`` (default; a committed batch survives any
-    process crash) or ``FULL`` (it also survives power loss); the URL may say
-    ``?synchronous=FULL``. With ``create=False`` a missing store raises ``StoreMissingError``.
-    ``password`` (PostgreSQL only) overrides libpq's ``PGPASSWORD`` / ``PGPASSFILE``.
-    """
-    parsed = parse_url(url)
-    if parsed.backend == "sqlite":
-        from uavmesh.ground.sqlite_store import SqliteStore
-
-        mode = (synchronous or parsed.options.pop("synchronous", "NORMAL")).upper()
-        if parsed.options:
-            raise StoreUrlError(f"unknown SQLite URL option(s): {', '.join(parsed.options)}")
-        if mode not in SYNCHRONOUS_MODES:
-            raise StoreUrlError(f"synchronous={mode!r}: expected NORMAL or FULL")
-        return SqliteStore(parsed, create=create, synchronous=mode)
-    if synchronous is not None:
-        raise StoreUrlError("synchronous is a SQLite option; PostgreSQL commits durably")
-    from uavmesh.ground.postgres_store import PostgresStore
-
-    return PostgresStore(parsed, create=create, password=password)
 
 
 def _where(clauses: Iterable[tuple[str, Any]], placeholder: str) -> tuple[str, list[Any]]:
@@ -156,7 +48,8 @@ def _row_sort_key(row: Row) -> tuple[float, str, str, int]:
 
 
 class SqlStore(ABC):
-    """The backend-independent part of a store; subclasses speak one SQL dialect."""
+    """The backend-independent part of a SQL store (a :class:`Store`); subclasses speak one
+    SQL dialect."""
 
     placeholder: ClassVar[str] = "?"
     column_types: ClassVar[dict[str, str]] = {}
