@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from uavmesh.ground.store import Store
 
 EXIT_USAGE = 2
 
@@ -93,7 +96,7 @@ def _register_export(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run_export)
 
 
-def _open_for_reading(url: str | None) -> Any:
+def _open_for_reading(url: str | None) -> Store:
     from uavmesh.ground.store import open_store
 
     return open_store(url, create=False)
