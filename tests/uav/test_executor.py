@@ -125,3 +125,28 @@ def test_clock_validation() -> None:
     with pytest.raises(ValueError):
         clock.advance(-1)
     assert abs(SystemClock().now() - time.time()) < 1.0
+
+
+def test_a_scaled_clock_changes_rate_without_a_jump() -> None:
+    clock = ScaledClock(rate=1000.0, start=0.0)
+    before = clock.now()
+    clock.set_rate(1.0)
+    after = clock.now()
+    assert 0.0 <= after - before < 1.0  # continuous: no jump at the change
+    t = clock.now()
+    assert clock.monotonic_at(t + 1.0) - clock.monotonic_at(t) == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        clock.set_rate(0.0)
+
+
+def test_a_sleeper_follows_a_rate_change() -> None:
+    clock = ScaledClock(rate=1.0, start=0.0)
+    wake = threading.Event()
+    deadline = clock.now() + 100.0  # 100 s at x1
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (clock.sleep_until(deadline, wake), done.set()))
+    worker.start()
+    clock.set_rate(1000.0)  # now 0.1 s of wall time
+    assert done.wait(10.0)
+    worker.join()
+    assert clock.now() >= deadline

@@ -180,7 +180,8 @@ class PlannerLoop:
         """Simulated seconds a plan needs before it starts: planning time and the radio's
         latency (a low quantile of the uplink's delays, capped)."""
         latency = min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
-        return self._plan_wall * self.config.speed + latency
+        rate = getattr(self.clock, "rate", self.config.speed)  # a paced clock's rate now
+        return self._plan_wall * rate + latency
 
     def _lead(self) -> float:
         """When to wake before a round starts: what it needs plus the uplink margin."""

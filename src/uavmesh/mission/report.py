@@ -242,12 +242,18 @@ def plans_table(result: MissionResult) -> list[str]:
     return out
 
 
+def _speed(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2g}"
+
+
 def _headline(result: MissionResult) -> list[str]:
     c = result.config
     rmse = "-" if result.wind_rmse is None else f"{result.wind_rmse:.3f} cells/s"
     lines = [
         f"# Mission report: {c.uavs} UAVs, {c.policy}, {c.duration_s:.0f} s", "",
-        f"- preset `{c.preset}`, seed {c.seed}, speed x{c.speed:g}"
+        f"- preset `{c.preset}`, seed {c.seed}, speed at most x{c.speed:g}, achieved"
+        f" x{_speed(result.speed_achieved)} ({result.pace_slowdowns} slow-downs: the clock"
+        " slows when the machine falls behind)"
         f" ({'with' if c.relay else 'no'} relay, ground station {c.ground_distance_m:.0f} m"
         " south of the map)",
         f"- mission time flown: {result.mission_s:.1f} s in {result.wall_s:.1f} s of wall time"

@@ -76,6 +76,10 @@ class MissionResult:
     interrupted: bool = False
     planner_error: str | None = None
     warnings: list[str] = field(default_factory=list)
+    speed_achieved: float | None = None
+    """Simulated seconds flown per wall second (the paced clock's average)."""
+    pace_slowdowns: int = 0
+    """Times the mission slowed its clock because the pipeline fell behind."""
 
     def uav(self, name: str) -> UavSummary:
         return next(u for u in self.uavs if u.uav == name)
@@ -88,6 +92,7 @@ class MissionResult:
         return {
             "uavs": c.uavs, "duration": c.duration_s, "mission_s": self.mission_s,
             "policy": c.policy, "preset": c.preset, "seed": c.seed, "speed": c.speed,
+            "speed_achieved": _finite(self.speed_achieved), "pace_slowdowns": self.pace_slowdowns,
             "relay": c.relay, "wall_s": self.wall_s, "entropy_removed": self.entropy_removed,
             "entropy_measured": self.entropy_measured,
             "wind_rmse": _finite(self.wind_rmse), "wind_measurements": self.wind_measurements,

@@ -23,7 +23,7 @@ import math
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +37,7 @@ from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.fleet import BAUD, EmulatedFleet, OnboardPlans
 from uavmesh.mission.loop import PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
+from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundPlanner
 from uavmesh.mission.plume_fit import PlumeEstimate, fit_plume
@@ -56,6 +57,8 @@ log = logging.getLogger(__name__)
 PLUME_THRESHOLD_PPM = 1.0
 """The plume's area is where it exceeds this (the report compares true and estimated areas)."""
 SILENT_S = 5.0
+MIN_RATE = 0.5
+"""The slowest a paced mission runs (x0.5: the pipeline is then far behind anyway)."""
 """An aircraft not heard from for this long (simulated) shows as silent."""
 
 
@@ -90,6 +93,7 @@ class _Live:
     clock: Any
     gps0: float
     wall0: float
+    pacer: Pacer
     subscriptions: list[Any] = field(default_factory=list)
     states: dict[str, Any] = field(default_factory=dict)
     """The aircraft as last seen by the mission loop (the flights are not read after)."""
@@ -176,8 +180,10 @@ class Mission:
         monitor = LinkMonitor(c.hostnames)
         loop = PlannerLoop(c, picture, planner, station, typestore, clock,
                            truth_wind=world.true_wind(), latency=monitor.latency)
+        pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, clock))
+        fleet.mesh.follow_clock(clock)
         live = _Live(fleet, store, station, loop, monitor, picture, clock, gps0,
-                     time.monotonic())
+                     time.monotonic(), pacer)
         self.live = live
         live.subscriptions = [store.feed.subscribe(monitor.on_row),
                               store.feed.subscribe(loop.on_row)]
@@ -188,6 +194,25 @@ class Mission:
         log.info("mission started: %d UAVs, %s, %.0f s at x%g", c.uavs, c.policy,
                  c.duration_s, c.speed)
         return live
+
+    def _pace_config(self) -> PaceConfig:
+        c = self.config
+        if c.realtime:
+            return PaceConfig(max_rate=1.0, min_rate=1.0)
+        return PaceConfig(max_rate=c.speed, min_rate=min(c.speed, MIN_RATE))
+
+    def _lag_of(self, fleet: EmulatedFleet, loop: PlannerLoop, clock: Any) -> Callable[[], float]:
+        """Simulated seconds the mission is behind: the oldest sample still waiting on board
+        for its radio, or a round the planner started late."""
+        planner = planner_lag(lambda: loop.stats.late_rounds, self.config.round_s)
+
+        def lag() -> float:
+            now = clock.now()
+            onboard = [node.transmitter.backlog_age(now) for node in fleet.nodes.values()
+                       if node.transmitter is not None]
+            return max([planner(), *onboard])
+
+        return lag
 
     def _write_configs(self, fleet: EmulatedFleet) -> None:
         directory = self.config.out_dir / "config"
@@ -210,6 +235,7 @@ class Mission:
                 log.error("the planner failed (%s): ending the mission", live.loop.error)
                 return
             self.view.show(self._view_state(live, states))
+            live.pacer.update()
             live.clock.sleep_until(now + dt, self._stop)
 
     def _shutdown(self, live: _Live) -> float:
@@ -249,6 +275,7 @@ class Mission:
             uavs=self._uav_summaries(live, end, links), plume=_plume_summary(plume, world),
             counters=dict(vars(picture.counters)), interrupted=interrupted,
             planner_error=None if live.loop.error is None else str(live.loop.error),
+            speed_achieved=live.pacer.achieved(), pace_slowdowns=live.pacer.slowed,
         )
         result.warnings = keep_up_warnings(result.uavs, self.config.speed)
         for warning in result.warnings:
@@ -315,6 +342,7 @@ class Mission:
         return ViewState(
             t=min(gps - live.gps0, self.config.duration_s), duration=self.config.duration_s,
             wall_s=time.monotonic() - live.wall0, policy=self.config.policy, rounds=rounds,
+            speed=live.clock.rate,
             entropy_removed=None if point is None else point.entropy_removed,
             wind_rmse=None if point is None else point.wind_rmse, fleet=lines,
         )

@@ -49,6 +49,8 @@ class ViewState:
     entropy_removed: float | None
     wind_rmse: float | None
     fleet: Sequence[FleetLine]
+    speed: float | None = None
+    """The clock's rate now (the mission slows it when the machine falls behind)."""
 
 
 def _ms(value: float | None) -> str:
@@ -65,6 +67,7 @@ def progress_line(s: ViewState) -> str:
     drops = sum(f.drops for f in s.fleet)
     removed = "-" if s.entropy_removed is None else f"{100 * s.entropy_removed:.1f}%"
     return (f"t {s.t:6.1f}/{s.duration:.0f} s ({pct:3.0f}%)  wall {s.wall_s:5.1f} s  "
+            f"x{_num(s.speed, '.1f')}  "
             f"{s.policy} round {s.rounds}  rows {packets}  drops {drops}  "
             f"entropy removed {removed}  wind RMSE {_num(s.wind_rmse, '.3f')}")
 

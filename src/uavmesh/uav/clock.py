@@ -44,23 +44,50 @@ class SystemClock:
 class ScaledClock:
     """Simulated time running ``rate`` times faster than real time, starting at ``start``.
 
-    One instance can be shared by many nodes: they then agree on the simulated time.
+    One instance can be shared by many nodes: they then agree on the simulated time. The
+    rate may change while it runs (:meth:`set_rate`: a mission slows down when the machine
+    cannot keep up); simulated time stays continuous, and sleepers follow the new rate.
     """
 
+    _MAX_WAIT_S = 0.05
+    """Wall seconds a sleeper waits before it looks at the rate again."""
+
     def __init__(self, rate: float = 1.0, start: float | None = None) -> None:
-        if not rate > 0:
-            raise ValueError(f"clock rate must be > 0, got {rate}")
+        self._check(rate)
+        self._lock = threading.Lock()
         self.rate = rate
         self._start = time.time() if start is None else start
         self._origin = time.monotonic()
 
+    @staticmethod
+    def _check(rate: float) -> None:
+        if not rate > 0 or rate == float("inf"):
+            raise ValueError(f"clock rate must be > 0 and finite, got {rate}")
+
     def now(self) -> float:
-        return self._start + (time.monotonic() - self._origin) * self.rate
+        with self._lock:
+            return self._start + (time.monotonic() - self._origin) * self.rate
+
+    def set_rate(self, rate: float) -> None:
+        """Run ``rate`` times faster than real time from now on."""
+        self._check(rate)
+        with self._lock:
+            wall = time.monotonic()
+            self._start += (wall - self._origin) * self.rate
+            self._origin = wall
+            self.rate = rate
+
+    def monotonic_at(self, t: float) -> float:
+        """The ``time.monotonic()`` reading at which this clock reads ``t`` (at the rate now)."""
+        with self._lock:
+            return self._origin + (t - self._start) / self.rate
 
     def sleep_until(self, deadline: float, wake: threading.Event) -> None:
-        delay = (deadline - self.now()) / self.rate
-        if delay > 0:
-            wake.wait(delay)
+        while not wake.is_set():
+            delay = deadline - self.now()
+            if delay <= 0:
+                return
+            wake.wait(min(delay / self.rate, self._MAX_WAIT_S))
 
     def __repr__(self) -> str:
         return f"ScaledClock(rate={self.rate})"

@@ -77,6 +77,11 @@ class TopicQueue(Generic[T]):
             self.stats.depth = len(self._items)
             return item
 
+    def peek(self) -> T | None:
+        """The oldest sample, left in the queue; None when empty."""
+        with self._lock:
+            return self._items[0] if self._items else None
+
     def __len__(self) -> int:
         with self._lock:
             return len(self._items)

@@ -451,6 +451,14 @@ class Transmitter:
     def channel(self, topic: str) -> Channel | None:
         return self._channels.get(topic)
 
+    def backlog_age(self, now: float) -> float:
+        """Seconds (of this node's clock) the oldest sample of an acknowledged topic has
+        waited for the radio at ``now``; 0 when nothing waits."""
+        with self._lock:
+            channels = [c for c in self._channels.values() if self.session.acked(c.code)]
+        ages = [now - item.system_time for c in channels if (item := c.queue.peek()) is not None]
+        return max(ages, default=0.0)
+
     @property
     def all_acked(self) -> bool:
         with self._lock:

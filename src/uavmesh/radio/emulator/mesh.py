@@ -38,7 +38,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 from uavmesh.radio.address import BROADCAST, Address
 from uavmesh.radio.emulator.model import LinkModel, Position, distance
@@ -97,6 +97,16 @@ _NAME_OK = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz012345
 _HOST_CHECK_S = 0.01  # how often masters without a host are checked for a new host
 _NETWORK_ACK_BYTES = 4
 _DISCOVERY_FRAME_BYTES = 20
+
+
+class Timebase(Protocol):
+    """A simulated clock the emulator can follow (``uavmesh.uav.ScaledClock`` is one)."""
+
+    def now(self) -> float: ...
+
+    def monotonic_at(self, t: float) -> float:
+        """The ``time.monotonic()`` reading at which the clock reads ``t``."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -339,6 +349,8 @@ class MeshEmulator:
         self._timers: list[tuple[float, int, Callable[..., object], tuple[Any, ...]]] = []
         self._seq = itertools.count()
         self._t0 = time.monotonic()
+        self._timebase: Timebase | None = None
+        self._timebase0 = 0.0
         self._thread: threading.Thread | None = None
         self._stopping = False
         self._stopped = False
@@ -789,12 +801,27 @@ class MeshEmulator:
     # ======================================================================================
     # Time
     # ======================================================================================
+    def follow_clock(self, clock: Timebase) -> None:
+        """From now on modelled time runs with ``clock`` (a simulation whose rate changes as
+        it runs) instead of ``time_scale``; modelled time stays continuous."""
+        with self._lock:
+            model_now = self._model_now()
+            self._timebase = clock
+            self._timebase0 = clock.now() - model_now
+
     def _model_now(self) -> float:
+        if self._timebase is not None:
+            return self._timebase.now() - self._timebase0
         return (time.monotonic() - self._t0) * self.config.time_scale
+
+    def _wall_at(self, model_time: float) -> float:
+        if self._timebase is not None:
+            return self._timebase.monotonic_at(self._timebase0 + model_time)
+        return self._t0 + model_time / self.config.time_scale
 
     def _at(self, model_time: float, fn: Callable[..., object], *args: Any) -> None:
         """Run ``fn(*args)`` at modelled time ``model_time``, never sooner than the floor."""
-        wall = self._t0 + model_time / self.config.time_scale
+        wall = self._wall_at(model_time)
         wall = max(wall, self._frame_wall + self._floor)
         heapq.heappush(self._timers, (wall, next(self._seq), fn, args))
 

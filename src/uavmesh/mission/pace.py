@@ -1,0 +1,134 @@
+"""The mission's pace: simulated time runs as fast as the machine keeps up, never faster.
+
+A mission's simulated clock runs ``speed`` times faster than real time, but one process
+carries the emulated mesh, every aircraft, the station and the planner: on a loaded machine
+the pipeline falls behind, samples queue on board and their simulated delays describe the
+host rather than the radio. The :class:`Pacer` measures the lag in simulated seconds (the
+oldest sample waiting on board, the planner's late rounds) and lowers the clock's rate while
+the system is behind, raising it again, up to ``speed``, once it has caught up (AIMD, as
+congestion control does: cut hard, grow gently).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+__all__ = ["PaceConfig", "PaceSample", "Pacer", "planner_lag"]
+
+
+class RateClock(Protocol):
+    rate: float
+
+    def now(self) -> float: ...
+
+    def set_rate(self, rate: float) -> None: ...
+
+
+@dataclass(frozen=True)
+class PaceConfig:
+    """How the pace follows the lag (simulated seconds unless named ``_wall``)."""
+
+    max_rate: float
+    """The fastest the mission may run (``--speed``)."""
+    min_rate: float = 0.25
+    behind_s: float = 0.6
+    """A lag above this slows the clock down."""
+    caught_up_s: float = 0.3
+    """A lag below this lets it speed up again."""
+    slow_factor: float = 0.6
+    speed_up_factor: float = 1.15
+    period_wall_s: float = 0.25
+    """Wall seconds between two looks at the lag."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.min_rate <= self.max_rate:
+            raise ValueError(f"pace needs 0 < min_rate <= max_rate, got {self.min_rate}, "
+                             f"{self.max_rate}")
+        if not 0 <= self.caught_up_s < self.behind_s:
+            raise ValueError("pace needs 0 <= caught_up_s < behind_s")
+        if not (0 < self.slow_factor < 1 < self.speed_up_factor):
+            raise ValueError("pace needs slow_factor in (0, 1) and speed_up_factor > 1")
+
+    @property
+    def fixed(self) -> bool:
+        return self.min_rate == self.max_rate
+
+
+@dataclass(frozen=True)
+class PaceSample:
+    """The clock's rate from wall time ``wall`` (since the pacer started), and the lag seen."""
+
+    wall: float
+    sim: float
+    rate: float
+    lag: float
+
+
+@dataclass
+class Pacer:
+    """Adjusts ``clock``'s rate from ``lag()`` (seconds behind; the largest of the signals).
+
+    Call :meth:`update` often (the mission's flight loop does); it acts at most every
+    ``period_wall_s``. ``slowed`` counts the times it had to slow down.
+    """
+
+    clock: RateClock
+    config: PaceConfig
+    lag: Callable[[], float]
+    history: list[PaceSample] = field(default_factory=list)
+    slowed: int = 0
+    _wall0: float = 0.0
+    _sim0: float | None = None
+    _last: float = float("-inf")
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def update(self) -> float:
+        """Look at the lag (when due) and set the rate; returns the rate."""
+        wall = time.monotonic()
+        with self._lock:
+            if self._sim0 is None:
+                self._wall0, self._sim0 = wall, self.clock.now()
+            if wall - self._last < self.config.period_wall_s:
+                return self.clock.rate
+            self._last = wall
+            lag = self.lag()
+            rate = self._next_rate(self.clock.rate, lag)
+            if rate != self.clock.rate:
+                self.slowed += int(rate < self.clock.rate)
+                self.clock.set_rate(rate)
+            self.history.append(PaceSample(wall - self._wall0, self.clock.now() - self._sim0,
+                                           rate, lag))
+            return rate
+
+    def _next_rate(self, rate: float, lag: float) -> float:
+        c = self.config
+        if lag > c.behind_s:
+            return max(c.min_rate, rate * c.slow_factor)
+        if lag < c.caught_up_s:
+            return min(c.max_rate, rate * c.speed_up_factor)
+        return rate
+
+    def achieved(self) -> float | None:
+        """Simulated seconds per wall second since the first update; None before."""
+        with self._lock:
+            if self._sim0 is None:
+                return None
+            wall = time.monotonic() - self._wall0
+            return (self.clock.now() - self._sim0) / wall if wall > 0 else None
+
+
+def planner_lag(late_rounds: Callable[[], int], round_s: float) -> Callable[[], float]:
+    """A lag signal from the planner: a new late round counts as a whole round behind."""
+    seen = [late_rounds()]
+
+    def lag() -> float:
+        now = late_rounds()
+        behind = round_s if now > seen[0] else 0.0
+        seen[0] = now
+        return behind
+
+    return lag

@@ -1,0 +1,79 @@
+"""The pacer: the clock slows while the pipeline lags and speeds up again, within bounds."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
+
+
+class FakeClock:
+    """A rate clock whose time the test sets."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate = rate
+        self.t = 0.0
+
+    def now(self) -> float:
+        return self.t
+
+    def set_rate(self, rate: float) -> None:
+        self.rate = rate
+
+
+def pacer(lags: list[float], max_rate: float = 10.0) -> tuple[Pacer, FakeClock]:
+    clock = FakeClock(max_rate)
+    it = iter(lags)
+    config = PaceConfig(max_rate=max_rate, min_rate=0.5, period_wall_s=0.0)
+    return Pacer(clock, config, lambda: next(it)), clock
+
+
+def test_a_lag_cuts_the_rate_and_a_caught_up_pipeline_grows_it_back_to_the_cap() -> None:
+    p, _clock = pacer([5.0] * 3 + [0.0] * 40)
+    rates = [p.update() for _ in range(43)]
+    assert rates[:3] == pytest.approx([6.0, 3.6, 2.16])
+    assert all(b > a for a, b in itertools.pairwise(rates[2:11]))
+    assert max(rates) == 10.0 and rates[-1] == 10.0  # never above --speed
+    assert p.slowed == 3
+
+
+def test_the_rate_never_drops_below_the_floor_and_holds_in_the_dead_band() -> None:
+    p, _clock = pacer([9.0] * 20 + [0.45] * 5)
+    rates = [p.update() for _ in range(25)]
+    assert min(rates) == 0.5
+    assert rates[-5:] == [0.5] * 5  # 0.45 s is between caught-up (0.3) and behind (0.6)
+
+
+def test_a_fixed_pace_never_changes() -> None:
+    clock = FakeClock(1.0)
+    p = Pacer(clock, PaceConfig(max_rate=1.0, min_rate=1.0, period_wall_s=0.0), lambda: 99.0)
+    assert [p.update() for _ in range(5)] == [1.0] * 5 and p.config.fixed
+
+
+def test_achieved_speed_is_simulated_over_wall_time() -> None:
+    clock = FakeClock(4.0)
+    p = Pacer(clock, PaceConfig(max_rate=4.0, period_wall_s=0.0), lambda: 0.0)
+    assert p.achieved() is None
+    p.update()
+    clock.t = 1e6  # a million simulated seconds in the few microseconds since
+    achieved = p.achieved()
+    assert achieved is not None and achieved > 1e6
+
+
+@pytest.mark.parametrize("bad", [
+    {"max_rate": 1.0, "min_rate": 2.0}, {"max_rate": 1.0, "behind_s": 0.1, "caught_up_s": 0.2},
+    {"max_rate": 1.0, "slow_factor": 1.5}, {"max_rate": 0.0},
+])
+def test_bad_pace_settings_are_refused(bad: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match="pace needs"):
+        PaceConfig(**bad)
+
+
+def test_a_new_late_round_counts_as_a_round_behind_once() -> None:
+    late = [0]
+    lag = planner_lag(lambda: late[0], 2.0)
+    assert lag() == 0.0
+    late[0] = 1
+    assert lag() == 2.0 and lag() == 0.0
