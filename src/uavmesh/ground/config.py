@@ -34,17 +34,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from uavmesh.ground.errors import GroundConfigError, StoreUrlError
 from uavmesh.ground.store import DEFAULT_URL, parse_url
+from uavmesh.radio.config import RadioConfig
 
 SIGNING_KEY_ENV = "UAVMESH_SIGNING_KEY"
 
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class RadioConfig(_Section):
-    port: str = Field(min_length=1)
-    baud: int = Field(default=9600, gt=0)
 
 
 class StoreConfig(_Section):

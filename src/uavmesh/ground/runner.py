@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +82,7 @@ def _stop_on_signals() -> Iterator[threading.Event]:
 def run_live(args: argparse.Namespace) -> int:
     """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM."""
     from uavmesh.ground.station import GroundStation
-    from uavmesh.radio import XBeeTransport
+    from uavmesh.radio import open_transport
 
     config = _config(args)
     if config.radio is None:
@@ -90,7 +90,7 @@ def run_live(args: argparse.Namespace) -> int:
     signer, typestore = _signer(config), _typestore(args, config)
     capture: Path | None = args.capture or config.capture.path
     with _open(config, args.db) as store, \
-            XBeeTransport(config.radio.port, config.radio.baud) as transport, \
+            closing(open_transport(config.radio.url)) as transport, \
             GroundStation(
                 transport, store, typestore, signer=signer, capture=capture, to_gps=unix_to_gps
             ) as station, \

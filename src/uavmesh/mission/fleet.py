@@ -171,10 +171,11 @@ class EmulatedFleet:
 
     def open_radios(self) -> None:
         """Open every aircraft's XBee module (digi-xbee), before the mission clock starts."""
-        from uavmesh.radio import XBeeTransport
+        from uavmesh.radio import open_transport
 
         def open_one(hostname: str) -> Any:
-            return XBeeTransport(self.radios[hostname].port, BAUD, reconnect_max=0.5)
+            url = f"{self.radios[hostname].url}?baud={BAUD}"
+            return open_transport(url, reconnect_max=0.5)
 
         try:
             with ThreadPoolExecutor(max_workers=len(self.radios)) as pool:

@@ -137,12 +137,12 @@ class Mission:
     def _with_fleet(self, fleet: EmulatedFleet, world: MissionWorld, typestore: Any,
                     planner: RoundPlanner, stack: ExitStack) -> MissionResult:
         from uavmesh.ground import open_store
-        from uavmesh.radio import XBeeTransport
+        from uavmesh.radio import open_transport
 
         fleet.open_radios()
         ref = _ClockRef()
         try:
-            ground_radio = XBeeTransport(fleet.ground_port, BAUD, clock=ref.now)
+            ground_radio = open_transport(fleet.ground.url + f"?baud={BAUD}", clock=ref.now)
         except Exception as exc:
             raise MissionError(f"cannot open the ground station's emulated radio: {exc}") from exc
         stack.callback(ground_radio.close)

@@ -5,6 +5,10 @@
 * :mod:`uavmesh.radio.emulator` — virtual XBee modules on pseudo-terminals, so the real
   driver can be developed and tested without radios.
 
+:func:`open_transport` opens any of them from a URL (``xbee:///dev/ttyUSB0?baud=9600``,
+``emulator://DIR/NAME``, ``loopback://NETWORK``; see :mod:`uavmesh.radio.registry`), and
+:class:`RadioConfig` is the ``[radio]`` section of the node's and the ground's files.
+
 Addresses are :class:`Address` objects (64-bit ints whose ``str()`` is 16 hex digits); every
 API also accepts plain ints. Payloads are opaque bytes: this layer never looks inside them.
 """
@@ -12,6 +16,7 @@ API also accepts plain ints. Payloads are opaque bytes: this layer never looks i
 from typing import TYPE_CHECKING, Any
 
 from uavmesh.radio.address import BROADCAST, DIGI_OUI_PREFIX, Address
+from uavmesh.radio.config import DEFAULT_BAUD, RadioConfig
 from uavmesh.radio.errors import (
     AtCommandError,
     DeliveryError,
@@ -22,12 +27,23 @@ from uavmesh.radio.errors import (
     RadioTimeoutError,
     RadioUnavailableError,
     TransportClosedError,
+    TransportUrlError,
 )
 from uavmesh.radio.loopback import LoopbackNetwork, LoopbackTransport
+from uavmesh.radio.registry import (
+    TransportFactory,
+    TransportUrl,
+    open_transport,
+    parse_transport_url,
+    register_transport,
+    transport_schemes,
+    unregister_transport,
+)
 from uavmesh.radio.transport import DeliveryStatus, ReceiveCallback, Transport, TransportBase
 
 __all__ = [
     "BROADCAST",
+    "DEFAULT_BAUD",
     "DIGI_OUI_PREFIX",
     "Address",
     "AtCommandError",
@@ -38,6 +54,7 @@ __all__ = [
     "LoopbackTransport",
     "PayloadTooLargeError",
     "RadioBusyError",
+    "RadioConfig",
     "RadioError",
     "RadioTimeoutError",
     "RadioUnavailableError",
@@ -45,7 +62,15 @@ __all__ = [
     "Transport",
     "TransportBase",
     "TransportClosedError",
+    "TransportFactory",
+    "TransportUrl",
+    "TransportUrlError",
     "XBeeTransport",
+    "open_transport",
+    "parse_transport_url",
+    "register_transport",
+    "transport_schemes",
+    "unregister_transport",
 ]
 
 if TYPE_CHECKING:

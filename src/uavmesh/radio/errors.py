@@ -29,6 +29,7 @@ __all__ = [
     "RadioTimeoutError",
     "RadioUnavailableError",
     "TransportClosedError",
+    "TransportUrlError",
 ]
 
 
@@ -88,3 +89,7 @@ class AtCommandError(RadioError):
 
 class EmulatorError(RadioError):
     """The mesh emulator cannot do what was asked (bad configuration, no pseudo-terminals, ...)."""
+
+
+class TransportUrlError(RadioError):
+    """A transport URL cannot be opened: malformed, or a scheme no transport is registered for."""

@@ -15,13 +15,18 @@ import logging
 import random
 import threading
 import time
+import weakref
 from concurrent.futures import Future
+from typing import TYPE_CHECKING, Any
 
 from uavmesh.radio.address import BROADCAST, Address
 from uavmesh.radio.errors import PayloadTooLargeError, TransportClosedError
 from uavmesh.radio.transport import Clock, DeliveryStatus, TransportBase
 
-__all__ = ["LoopbackNetwork", "LoopbackTransport"]
+if TYPE_CHECKING:
+    from uavmesh.radio.registry import TransportUrl
+
+__all__ = ["LoopbackNetwork", "LoopbackTransport", "open_loopback_url"]
 
 _log = logging.getLogger(__name__)
 
@@ -256,3 +261,33 @@ class LoopbackTransport(TransportBase):
 
     def __repr__(self) -> str:
         return f"LoopbackTransport({self._address})"
+
+
+# Networks opened by name through loopback:// URLs; each lives while a member holds it.
+_named_networks: weakref.WeakValueDictionary[str, LoopbackNetwork] = weakref.WeakValueDictionary()
+_named_lock = threading.Lock()
+
+
+def open_loopback_url(
+    url: TransportUrl, *, network: LoopbackNetwork | None = None, **options: Any
+) -> LoopbackTransport:
+    """``loopback://NETWORK?name=NAME&address=ADDR``: join an in-process loopback network.
+
+    The network is ``network=`` if given, else the process's network called NETWORK (created
+    with default settings on first use). ``address`` (hex) or ``name`` pick the address as
+    :meth:`LoopbackNetwork.join` does.
+    """
+    url.check_params({"address", "name"})
+    address = None
+    if "address" in url.params:
+        text = url.params["address"]
+        try:
+            address = int(text, 16)
+        except ValueError:
+            raise url.error(f"address must be 16 hex digits, got {text!r}") from None
+    if network is None:
+        with _named_lock:
+            network = _named_networks.get(url.target)
+            if network is None:
+                network = _named_networks[url.target] = LoopbackNetwork()
+    return LoopbackTransport(network, address, name=url.params.get("name"), **options)

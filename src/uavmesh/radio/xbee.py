@@ -45,7 +45,9 @@ from uavmesh.radio.transport import Clock, DeliveryStatus, TransportBase
 if TYPE_CHECKING:
     from digi.xbee.devices import DigiMeshDevice
 
-__all__ = ["XBeeTransport"]
+    from uavmesh.radio.registry import TransportUrl
+
+__all__ = ["XBeeTransport", "open_xbee_url"]
 
 _log = logging.getLogger(__name__)
 
@@ -483,3 +485,11 @@ class XBeeTransport(TransportBase):
 
     def __repr__(self) -> str:
         return f"XBeeTransport({self.port!r}, {self.baud}, address={self._address})"
+
+
+def open_xbee_url(url: TransportUrl, **options: Any) -> XBeeTransport:
+    """``xbee://PORT?baud=BAUD`` (baud 9600 by default): the module on serial port PORT."""
+    url.check_params({"baud"})
+    if not url.target:
+        raise url.error("no serial port (xbee:///dev/ttyUSB0)")
+    return XBeeTransport(url.target, url.int_param("baud", 9600), **options)

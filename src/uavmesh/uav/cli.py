@@ -77,7 +77,7 @@ def run_uav(args: argparse.Namespace) -> int:
     from uavmesh.errors import UavmeshError
     from uavmesh.uav.config import load_config
     from uavmesh.uav.errors import UavConfigError
-    from uavmesh.uav.node import UavNode, open_transport
+    from uavmesh.uav.node import UavNode, open_radio
 
     try:
         config = load_config(args.config)
@@ -98,7 +98,7 @@ def run_uav(args: argparse.Namespace) -> int:
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node: UavNode | None = None
     try:
-        transport = open_transport(config)
+        transport = open_radio(config)
         node = UavNode(config, transport=transport, own_transport=True)
         node.start()
         stop.wait(args.duration)

@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from uavmesh.radio.config import RadioConfig
 from uavmesh.uav.errors import UavConfigError
 from uavmesh.uav.names import NAME_RE
 
@@ -28,11 +29,10 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class RadioConfig(_Strict):
-    """``[radio]``: the XBee module the node transmits through."""
+class NodeRadioConfig(RadioConfig):
+    """``[radio]``: the XBee module the node transmits through (``port``, ``baud``: see
+    :class:`~uavmesh.radio.RadioConfig`) and the node's link settings."""
 
-    port: str = Field(min_length=1)
-    baud: int = Field(default=115200, gt=0)
     ground: str = Field(pattern=ADDRESS_PATTERN)
     signing_key_file: str = ""
     signing_key_env: str = ""
@@ -131,7 +131,7 @@ class NodeConfig(_Strict):
     """The whole node configuration."""
 
     hostname: str = Field(pattern=HOSTNAME_PATTERN)
-    radio: RadioConfig | None = None
+    radio: NodeRadioConfig | None = None
     """Without ``[radio]`` the node transmits nothing (a sensor process on the DDS bus)."""
     log: LogConfig = LogConfig()
     gps: GpsConfig = GpsConfig()

@@ -3,7 +3,7 @@
 ::
 
     config = load_config("plane.toml")
-    node = UavNode(config, transport=XBeeTransport(config.radio.port, config.radio.baud))
+    node = UavNode(config, transport=open_radio(config))   # uavmesh.radio.open_transport
     node.start()          # sensors on the executor thread, transmitter on its own
     ...
     node.stop()
@@ -27,7 +27,7 @@ from typing import Any
 from rosbags.typesys.store import Typestore
 
 from uavmesh.msgs import load_store
-from uavmesh.radio import Address, Transport
+from uavmesh.radio import Address, Transport, open_transport
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus
 from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.uav.codes import TABLE_NAME, CodeTable
@@ -53,14 +53,12 @@ def default_clock(config: NodeConfig) -> Clock:
     return SystemClock()
 
 
-def open_transport(config: NodeConfig) -> Transport | None:
+def open_radio(config: NodeConfig) -> Transport | None:
     """The XBee module of ``[radio]`` (a serial device or an emulator pty); None without radio."""
-    from uavmesh.radio import XBeeTransport
-
     if config.radio is None:
         return None
     try:
-        return XBeeTransport(config.radio.port, config.radio.baud)
+        return open_transport(config.radio.url)
     except Exception as exc:
         raise TransmitterError(f"cannot open the radio on {config.radio.port}: {exc}") from exc
 

@@ -39,6 +39,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import Any
+from urllib.parse import quote
 
 from uavmesh.radio.address import BROADCAST, Address
 from uavmesh.radio.emulator.model import LinkModel, Position, distance
@@ -173,6 +174,11 @@ class NodeInfo:
     #: The pseudo-terminal slave (``/dev/pts/N``); changes when the node is re-plugged.
     device: str
     position: Position
+
+    @property
+    def url(self) -> str:
+        """``emulator://PORT``: open it with :func:`uavmesh.radio.open_transport`."""
+        return f"emulator://{quote(self.port, safe='/')}"
 
     def as_dict(self) -> dict[str, Any]:
         return {
