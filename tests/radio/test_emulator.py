@@ -281,17 +281,22 @@ def test_status_latency_floor_and_time_scale(harness: Harness) -> None:
 
 
 def test_unplug_and_replug_keep_the_symlink(harness: Harness) -> None:
+    import os
+    import stat
+
     mesh = harness.mesh()
     info = mesh.add_node("n1", (0, 0))
-    device = info.device
+    # The symlink points at the node's pty slave, a character device under /dev/pts.
+    assert info.device.startswith("/dev/pts/") and os.path.realpath(info.port) == info.device
+    assert stat.S_ISCHR(os.stat(info.device).st_mode)
     mesh.unplug("n1")
-    import os
-
     assert not os.path.lexists(info.port)
+    assert mesh.node("n1").device == info.device  # remembered until re-plugged
     again = mesh.replug("n1")
+    # A new pty (its number may be the old one, reused); the symlink path is what stays.
     assert again.port == info.port and os.path.realpath(info.port) == again.device
+    assert again.device.startswith("/dev/pts/") and stat.S_ISCHR(os.stat(again.device).st_mode)
     assert harness.device(again.port).get_node_id() == "n1"
-    assert device  # the old device path is gone or reused; the symlink is what stays
 
 
 def test_refuses_to_overwrite_and_bad_names(harness: Harness) -> None:
@@ -320,7 +325,7 @@ def test_no_pseudo_terminals_fails_cleanly(harness: Harness, monkeypatch) -> Non
     def no_pty() -> tuple[int, int]:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("uavmesh.radio.emulator.mesh.os.openpty", no_pty)
+    monkeypatch.setattr("uavmesh.radio.emulator.ptyhost.os.openpty", no_pty)
     with pytest.raises(EmulatorError, match="pseudo-terminal"):
         mesh.add_node("n1", (0, 0))
     assert mesh.nodes() == []

@@ -83,3 +83,15 @@ def test_write_only_and_dynamic() -> None:
     assert at(m, "DB")[1].value == b"\x55"
     assert at(m, "KY")[1].value == b""
     assert at(m, "KY", bytes(16))[1].status == AT_OK
+
+
+def test_reset_drops_queued_changes_and_keeps_applied_ones() -> None:
+    m = module()
+    at(m, "DH", b"\x00\x00\x00\x07")  # applied at once (0x08)
+    at(m, "NI", b"queued", frame_type=0x09)  # queued until AC
+    assert at(m, "NI")[1].value == b"queued"  # a query shows the queued value
+    m.reset()
+    assert at(m, "NI")[1].value == b"node1"
+    assert at(m, "DH")[1].value == b"\x00\x00\x00\x07"
+    at(m, "AC")
+    assert m.node_id == "node1"

@@ -129,6 +129,8 @@ def test_callback_may_send(harness: Harness) -> None:
     for i in range(5):
         assert uav.send(g.address, bytes([i])) is DeliveryStatus.SUCCESS
     assert wait_until(lambda: len(acks) == 5)
+    # The echo's ack can reach uav1 before the ground's send() has its Transmit Status back.
+    assert wait_until(lambda: len(statuses) == 5)
     assert statuses == [DeliveryStatus.SUCCESS] * 5
     assert [p for _, p, _ in acks] == [b"ack:" + bytes([i]) for i in range(5)]
 

@@ -161,6 +161,11 @@ class VirtualModule:
     def set_value(self, name: str, value: int | str) -> None:
         self._values[name] = value
 
+    def reset(self) -> None:
+        """What a power cycle or a software reset does to the AT interface: queued (0x09)
+        parameter changes not yet applied are lost; applied values stay."""
+        self._pending.clear()
+
     # -- AT frames --------------------------------------------------------------------------
     def handle_frame(self, frame_data: bytes) -> tuple[bytes | None, AtResult]:
         """Answer a 0x08/0x09 frame: (0x88 response frame data or None, result)."""
