@@ -10,9 +10,9 @@ import pytest
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
+from uavmesh.sim import Plan, SimFlight
 from uavmesh.uav.clock import ManualClock
 from uavmesh.uav.gpstime import unix_to_gps
-from uavmesh.uav.simflight import Plan, SimFlight
 
 SHAPE = (100, 50)
 T0 = 1_700_000_000.0

@@ -15,12 +15,11 @@ from uavmesh.mission.picture import FIX_TYPE, WIND_TYPE, GroundPicture
 from uavmesh.mission.planner import RoundPlanner
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.world import build_world
-from uavmesh.msgs import load_store
+from uavmesh.msgs import ROLL_PLAN_TYPE, load_store
 from uavmesh.plan.presets import get_preset
 from uavmesh.timescale import gps_to_unix
 from uavmesh.uav.clock import ManualClock
 from uavmesh.uav.config import DEFAULT_ORIGIN
-from uavmesh.uav.simflight import ROLL_PLAN_TYPE
 from uavmesh.world.sensors import GeoOrigin
 
 GPS0 = 1_400_000_000.0

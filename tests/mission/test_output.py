@@ -14,7 +14,7 @@ from uavmesh.mission.monitor import LinkMonitor
 from uavmesh.mission.result import plan_following
 from uavmesh.mission.tomlout import dumps
 from uavmesh.mission.view import FleetLine, LiveView, ViewState
-from uavmesh.uav.simflight import FlightState, Plan
+from uavmesh.sim import FlightState, Plan
 
 
 def test_toml_round_trips() -> None:

@@ -11,8 +11,8 @@ from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.mission.tracks import Fix, GeoFrame, UavTrack
 from uavmesh.plan.aircraft import Aircraft
+from uavmesh.sim import Plan
 from uavmesh.uav.config import DEFAULT_ORIGIN
-from uavmesh.uav.simflight import Plan
 from uavmesh.world.sensors import GeoOrigin
 
 FRAME = GeoFrame(GeoOrigin(*DEFAULT_ORIGIN))

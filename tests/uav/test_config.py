@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from uavmesh.cli import main
+from uavmesh.sim import SIM_SENSOR_KINDS, SimGps
 from uavmesh.uav import UavConfigError, load_config, parse_config, resolve_sensors
-from uavmesh.uav.simsensors import SimGps
 
 from .helpers import node_config
 
@@ -36,11 +36,11 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_the_issue_example_loads(tmp_path: Path) -> None:
-    config = load_config(write(tmp_path, ISSUE_EXAMPLE))
+    config = load_config(write(tmp_path, ISSUE_EXAMPLE), SIM_SENSOR_KINDS)
     assert config.hostname == "plane1"
     assert config.radio is not None and config.radio.baud == 115200
     assert config.sim is not None and config.sim.start == (20.0, 20.0, 0.0)
-    [spec] = resolve_sensors(config)
+    [spec] = resolve_sensors(config, SIM_SENSOR_KINDS)
     assert spec.cls is SimGps and spec.name == "gps" and spec.config.rate_hz == 1.0
 
 
@@ -62,7 +62,7 @@ def test_the_issue_example_loads(tmp_path: Path) -> None:
 def test_bad_keys_are_named(tmp_path: Path, edit: tuple[str, str], key: str) -> None:
     path = write(tmp_path, ISSUE_EXAMPLE.replace(*edit))
     with pytest.raises(UavConfigError) as info:
-        load_config(path)
+        load_config(path, SIM_SENSOR_KINDS)
     assert info.value.key == key
 
 
@@ -81,13 +81,13 @@ def test_missing_and_malformed_files(tmp_path: Path) -> None:
 
 def test_duplicate_sensor_names(tmp_path: Path) -> None:
     doc = node_config(tmp_path, sensor=[{"kind": "sim.gps"}, {"kind": "sim.gps"}])
-    names = [s.name for s in resolve_sensors(parse_config(doc))]
+    names = [s.name for s in resolve_sensors(parse_config(doc), SIM_SENSOR_KINDS)]
     assert names == ["gps", "gps2"]
     doc = node_config(
         tmp_path, sensor=[{"kind": "sim.pth", "name": "a"}, {"kind": "sim.gas", "name": "a"}]
     )
     with pytest.raises(UavConfigError) as info:
-        resolve_sensors(parse_config(doc))
+        resolve_sensors(parse_config(doc), SIM_SENSOR_KINDS)
     assert info.value.key == "sensor[1].name"
 
 

@@ -14,6 +14,7 @@ import pytest
 from rosbags.typesys.store import Typestore
 
 from uavmesh.radio import Address, LoopbackNetwork
+from uavmesh.sim import SIMULATOR
 from uavmesh.uav import ManualClock, UavNode, parse_config
 from uavmesh.uav.bus import BusMessage, PublisherInfo
 from uavmesh.uav.dds import DdsBus, IdlTypes
@@ -128,7 +129,10 @@ def test_a_sensor_in_another_process_reaches_the_transmitter(
     network = LoopbackNetwork(latency=0.001)
     ground = GroundReceiver(network.join(int(Address(GROUND_ADDRESS))), store)
     doc = node_config(tmp_path, bus={"kind": "dds", "domain_id": dds_env})
-    node = UavNode(parse_config(doc), transport=network.join(name="plane1"), store=store)
+    node = UavNode(
+        parse_config(doc), transport=network.join(name="plane1"), store=store,
+        simulator=SIMULATOR,
+    )
     node.start()
     proc = subprocess.Popen(
         [

@@ -12,6 +12,7 @@ from rosbags.typesys.store import Typestore
 
 from uavmesh.radio import XBeeTransport
 from uavmesh.radio.emulator import EmulatorConfig, MeshEmulator
+from uavmesh.sim import SIMULATOR
 from uavmesh.uav import ScaledClock, UavNode, gps_to_unix, parse_config
 
 from .helpers import GroundReceiver, node_config
@@ -52,7 +53,8 @@ def make_node(tmp_path: Path, mesh: MeshEmulator, store: Typestore, **sections: 
     config = parse_config(doc)
     transport = XBeeTransport(port, 115200, reconnect_max=0.5)
     return UavNode(
-        config, transport=transport, store=store, clock=ScaledClock(4.0), own_transport=True
+        config, transport=transport, store=store, clock=ScaledClock(4.0), own_transport=True,
+        simulator=SIMULATOR,
     )
 
 

@@ -16,6 +16,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys.store import Typestore
 
 from uavmesh.link import generate_key, load_signer
+from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.radio import (
     Address,
     DeliveryStatus,
@@ -23,6 +24,7 @@ from uavmesh.radio import (
     LoopbackTransport,
     RadioUnavailableError,
 )
+from uavmesh.sim import SIMULATOR
 from uavmesh.uav import ManualClock, ScaledClock, UavNode, gps_to_unix, parse_config, step_nodes
 from uavmesh.uav.messages import new_message
 
@@ -61,7 +63,10 @@ def sim_node(
 ) -> UavNode:
     doc = node_config(tmp_path, sim={"seed": 3}, sensor=SIM_SENSORS, **sections)
     config = parse_config(doc)
-    return UavNode(config, transport=transport, store=store, clock=clock or ScaledClock(20.0))
+    return UavNode(
+        config, transport=transport, store=store, clock=clock or ScaledClock(20.0),
+        simulator=SIMULATOR,
+    )
 
 
 def log_messages(node: UavNode) -> dict[str, list[Any]]:
@@ -160,10 +165,10 @@ def test_downlink_roll_plan_reaches_the_sim_flight(
     node.bus.subscribe("plan", lambda m: plans.append(m))
     node.start()
     try:
-        code = ground.add_downlink(int(transport.address), "plan", "uavmesh_msgs/msg/RollPlan")
+        code = ground.add_downlink(int(transport.address), "plan", ROLL_PLAN_TYPE)
         assert ground.wait_for(lambda: ground.downlink_acked(int(transport.address), code))
         start = node.gps.to_gps_or_nominal(node.clock.now()) + 0.5
-        roll = new_message(store, "uavmesh_msgs/msg/RollPlan", round_id=7, dt=0.5, roll=[-0.3] * 10)
+        roll = new_message(store, ROLL_PLAN_TYPE, round_id=7, dt=0.5, roll=[-0.3] * 10)
         assert ground.send_downlink(int(transport.address), code, start, roll)
         assert ground.wait_for(lambda: node.sim.flight.plans_received == 1)
         time.sleep(1.5)  # 7.5 simulated seconds: the 5 s plan has been flown

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Literal
 
 from uavmesh.mission.errors import MissionConfigError
+from uavmesh.plan.aircraft import MAX_ROLL_DEG
 from uavmesh.uav.config import DEFAULT_ORIGIN
 
 __all__ = ["MAX_UAVS", "POLICIES", "ROUND_STEPS", "MissionConfig", "PolicyName", "ViewMode"]
@@ -121,9 +122,9 @@ class MissionConfig:
             _non_negative(name, getattr(self, name))
         if self.cut_uplink_at_s is not None:
             _non_negative("cut_uplink_at", self.cut_uplink_at_s)
-        if not 5.0 <= self.loiter_roll_deg <= 40.0:
+        if not 5.0 <= self.loiter_roll_deg <= MAX_ROLL_DEG:
             raise MissionConfigError(
-                f"loiter roll must be in [5, 40] degrees, got {self.loiter_roll_deg}"
+                f"loiter roll must be in [5, {MAX_ROLL_DEG:g}] degrees, got {self.loiter_roll_deg}"
             )
         if not 1 <= self.plan_copies <= 5:
             raise MissionConfigError(f"plan_copies must be in 1..5, got {self.plan_copies}")

@@ -5,7 +5,7 @@ already turns, as long as that circle (plus ``margin``) lies inside the map; els
 way if that circle does; else it steers for the map centre at the largest roll until one
 does. The law is a pure function of the flight state, so the ground planner predicts it
 exactly (:mod:`uavmesh.mission.predict`) and the simulated flight flies it
-(:attr:`uavmesh.uav.simflight.SimFlight.fallback`).
+(:attr:`uavmesh.sim.SimFlight.fallback`).
 
 Turn radius in the planner's kinematics (DESIGN §6): ``R = v^2 / (g tan(roll))`` in cells
 (0.7 cells at 30°), so a loiter needs little room.
@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
+
+from uavmesh.plan.aircraft import MAX_ROLL
 
 if TYPE_CHECKING:
     from uavmesh.plan.presets import Preset
@@ -40,7 +42,7 @@ class SafeLoiter:
 
     map_size: tuple[int, int]
     loiter_roll: float = math.radians(30.0)
-    max_roll: float = math.radians(40.0)
+    max_roll: float = MAX_ROLL
     speed: float = 2.0
     gravity: float = 9.81
     margin: float = 1.5

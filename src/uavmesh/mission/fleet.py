@@ -30,8 +30,10 @@ from uavmesh.mission.errors import MissionError
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.tomlout import dumps
 from uavmesh.mission.world import MissionWorld
+from uavmesh.msgs import ROLL_PLAN_TYPE
+from uavmesh.sim import SIMULATOR, FlightState, Plan
 from uavmesh.uav.bus import BusMessage
-from uavmesh.uav.simflight import CELL_M, ROLL_PLAN_TYPE, FlightState, Plan
+from uavmesh.world.sensors import CELL_M
 
 __all__ = ["BAUD", "EmulatedFleet", "OnboardPlans", "ReceivedPlan", "node_document"]
 
@@ -193,7 +195,7 @@ class EmulatedFleet:
             doc = node_document(self.config, self.world, i, self.radios[hostname].port, ground)
             node = UavNode(parse_config(doc), transport=self.transports[hostname],
                            store=self.typestore, clock=clock, atmosphere=self.world.atmosphere,
-                           own_transport=True)
+                           own_transport=True, simulator=SIMULATOR)
             node.sim.flight.fallback = self.loiter
             recorder = OnboardPlans(node.gps.to_gps_or_nominal)
             node.bus.subscribe(None, recorder.on_message, ROLL_PLAN_TYPE)

@@ -32,9 +32,10 @@ from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
+from uavmesh.msgs import ROLL_PLAN_TYPE
+from uavmesh.sim import Plan
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import stamped
-from uavmesh.uav.simflight import ROLL_PLAN_TYPE, Plan
 
 __all__ = ["PLAN_TOPIC", "HistoryPoint", "PlannerLoop", "RoundRecord", "Sender"]
 

@@ -17,13 +17,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmesh.world import GaussianPlume
-from uavmesh.world.sensors import ppm_from_g_m3
+from uavmesh.world.sensors import CELL_M, ppm_from_g_m3
 
 __all__ = ["PlumeEstimate", "fit_plume"]
 
 FloatArray = NDArray[np.float64]
 MIN_SPEED_MS = 0.5
-CELL_M = 10.0
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import numpy as np
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.tracks import Fix
 from uavmesh.plan.aircraft import Aircraft
-from uavmesh.uav.simflight import Plan
+from uavmesh.sim import Plan
 
 __all__ = ["CommandLog", "Pose", "Step", "estimate_pose", "extrapolate"]
 

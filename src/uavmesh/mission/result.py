@@ -11,7 +11,8 @@ from typing import Any
 
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.fleet import ReceivedPlan
-from uavmesh.uav.simflight import FlightState
+from uavmesh.plan.aircraft import MAX_ROLL
+from uavmesh.sim import FlightState
 
 __all__ = ["MissionResult", "PlanFollowing", "UavSummary", "keep_up_warnings", "plan_following"]
 
@@ -160,5 +161,5 @@ def _planned(plans: Sequence[ReceivedPlan], system_time: float, gps: float) -> f
             continue
         roll = received.plan.roll_at(gps)
         if roll is not None:
-            return max(-math.radians(40.0), min(math.radians(40.0), roll))
+            return max(-MAX_ROLL, min(MAX_ROLL, roll))
     return None

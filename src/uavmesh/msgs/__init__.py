@@ -4,6 +4,7 @@ The standard types come from the ``rosbags`` type store; bundled custom types li
 ``definitions/<pkg>/msg/*.msg``; users add directories with the same convention.
 """
 
+from uavmesh.msgs.bundled import ROLL_PLAN_TYPE
 from uavmesh.msgs.errors import DuplicateTypeError, MsgDefinitionError, MsgError, UnknownTypeError
 from uavmesh.msgs.store import (
     BUNDLED_DIR,
@@ -15,6 +16,7 @@ from uavmesh.msgs.store import (
 
 __all__ = [
     "BUNDLED_DIR",
+    "ROLL_PLAN_TYPE",
     "DuplicateTypeError",
     "MsgDefinitionError",
     "MsgError",

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import gymnasium
 
-from uavmesh.plan.aircraft import Aircraft, cell_of, on_map, wrap_angle
+from uavmesh.plan.aircraft import MAX_ROLL, MAX_ROLL_DEG, Aircraft, cell_of, on_map, wrap_angle
 from uavmesh.plan.belief import BeliefMap, binary_entropy, footprint_variances
 from uavmesh.plan.env import ENV_ID, ExplorationEnv, make_preset
 from uavmesh.plan.errors import (
@@ -56,6 +56,8 @@ __all__ = [
     "BASELINES",
     "ENV_ID",
     "GREEDY_ROLLS",
+    "MAX_ROLL",
+    "MAX_ROLL_DEG",
     "PRESETS",
     "THESIS_2022",
     "UAVMESH",

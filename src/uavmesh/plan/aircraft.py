@@ -16,9 +16,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Aircraft", "cell_of", "on_map", "wrap_angle"]
+__all__ = ["MAX_ROLL", "MAX_ROLL_DEG", "Aircraft", "cell_of", "on_map", "wrap_angle"]
 
 TWO_PI = 2.0 * math.pi
+MAX_ROLL_DEG = 40.0
+"""The aircraft's roll limit in degrees (DESIGN §6): an action of +-1 is this roll."""
+MAX_ROLL = math.radians(MAX_ROLL_DEG)
+"""The roll limit in radians."""
 
 
 def wrap_angle(psi: float) -> float:

@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from uavmesh.plan.aircraft import MAX_ROLL_DEG
 from uavmesh.plan.errors import PresetError
 
 __all__ = ["PRESETS", "THESIS_2022", "UAVMESH", "GainKind", "Preset", "get_preset"]
@@ -71,7 +72,7 @@ class Preset:
     gravity: float = 9.81
     dt: float = 0.2
     episode_s: float = 100.0
-    max_roll_deg: float = 40.0
+    max_roll_deg: float = MAX_ROLL_DEG
     start_padding: float = 10.0
     window_radius: int = 23
 

@@ -283,7 +283,7 @@ class ExplorationSim:
         b = self.belief if belief is None else belief
         assert b is not None, "reset() first"
         a = self.aircraft[i]
-        c = b._c
+        c = b.confidence
         if self.window:
             r = self._r
             pad = self._pad

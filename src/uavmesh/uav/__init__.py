@@ -3,8 +3,8 @@
 A lab engineer writes a sensor like a ROS 2 publisher (:class:`Sensor`); the node
 (:class:`UavNode`) discovers its publishers, compiles layouts, assigns codes, runs the link
 handshake, converts sample times to GPS time, sends through the radio and logs every message
-to MCAP. Heavy optional parts load lazily: :class:`~uavmesh.uav.dds.DdsBus` (Cyclone DDS) and
-the simulation (:mod:`uavmesh.uav.simsensors`, :mod:`uavmesh.uav.simflight`).
+to MCAP. :class:`~uavmesh.uav.dds.DdsBus` (Cyclone DDS) loads lazily. The simulation is not
+part of the runtime: a simulated node is given a :class:`Simulator` (:mod:`uavmesh.sim`).
 """
 
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus, PublisherInfo, Subscription
@@ -37,12 +37,12 @@ from uavmesh.uav.gpstime import GpsTime, TimeReference, gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import new_message, stamped
 from uavmesh.uav.node import UavNode, step_nodes
 from uavmesh.uav.queues import TopicQueue
-from uavmesh.uav.registry import BUILTIN_SENSORS, SensorSpec, resolve_kind, resolve_sensors
+from uavmesh.uav.registry import SensorSpec, resolve_kind, resolve_sensors
 from uavmesh.uav.sensor import Publisher, Sensor, SensorContext, SensorRunner
+from uavmesh.uav.simulation import NodeSimulation, Simulator
 from uavmesh.uav.transmitter import Transmitter, TransmitterStats
 
 __all__ = [
-    "BUILTIN_SENSORS",
     "Bus",
     "BusError",
     "BusMessage",
@@ -58,6 +58,7 @@ __all__ = [
     "NewSensorError",
     "NoGpsFixError",
     "NodeConfig",
+    "NodeSimulation",
     "PublishError",
     "Publisher",
     "PublisherInfo",
@@ -69,6 +70,7 @@ __all__ = [
     "SensorRunner",
     "SensorSpec",
     "SimConfig",
+    "Simulator",
     "StrictSensorConfig",
     "Subscription",
     "SystemClock",

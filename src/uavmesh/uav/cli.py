@@ -75,12 +75,13 @@ def run_uav(args: argparse.Namespace) -> int:
     import threading
 
     from uavmesh.errors import UavmeshError
+    from uavmesh.sim import SIMULATOR  # the wiring may reach up: ``[sim]`` runs the simulator
     from uavmesh.uav.config import load_config
     from uavmesh.uav.errors import UavConfigError
     from uavmesh.uav.node import UavNode, open_transport
 
     try:
-        config = load_config(args.config)
+        config = load_config(args.config, SIMULATOR.sensor_kinds)
     except UavConfigError as exc:
         _error("uav", f"{args.config}: {exc}")
         return EXIT_USAGE
@@ -99,7 +100,7 @@ def run_uav(args: argparse.Namespace) -> int:
     node: UavNode | None = None
     try:
         transport = open_transport(config)
-        node = UavNode(config, transport=transport, own_transport=True)
+        node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR)
         node.start()
         stop.wait(args.duration)
         return 0

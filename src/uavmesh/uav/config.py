@@ -194,10 +194,11 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise UavConfigError(str(path), f"not valid TOML: {exc}") from None
 
 
-def load_config(path: Path | str) -> NodeConfig:
-    """Read and validate ``path``, including every sensor section against its class."""
+def load_config(path: Path | str, kinds: Mapping[str, str] | None = None) -> NodeConfig:
+    """Read and validate ``path``, including every sensor section against its class
+    (``kinds``: named sensor kinds, e.g. a simulator's ``sensor_kinds``)."""
     from uavmesh.uav.registry import resolve_sensors
 
     config = parse_config(read_toml(Path(path)))
-    resolve_sensors(config)  # imports each sensor class and validates its section
+    resolve_sensors(config, kinds or {})  # imports each sensor class and validates its section
     return config

@@ -11,15 +11,16 @@
 A mission runs N nodes in one process on a shared clock: give each node the same
 :class:`~uavmesh.uav.clock.ScaledClock` (threads, N times faster than real time) — or the
 same :class:`~uavmesh.uav.clock.ManualClock` with ``start(threaded=False)`` and advance them
-all with :func:`step_nodes` (deterministic lock-step) — and the same ``atmosphere``. Uplinked
-``RollPlan`` messages reach ``node.sim.flight`` through the bus; ``node.sim.flight.apply_plan``
-feeds one directly, and ``node.sim.flight.state`` / ``.cell`` read where the aircraft is.
+all with :func:`step_nodes` (deterministic lock-step) — and the same ``atmosphere``. A node
+with ``[sim]`` or ``sim.*`` sensors needs ``simulator=uavmesh.sim.SIMULATOR`` (``uav`` imports
+no simulation itself); then uplinked ``RollPlan`` messages reach ``node.sim.flight`` through
+the bus, ``node.sim.flight.apply_plan`` feeds one directly, and ``node.sim.flight.state`` /
+``.cell`` read where the aircraft is.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -32,18 +33,17 @@ from uavmesh.uav.bus import Bus, BusMessage, InProcessBus
 from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.uav.codes import TABLE_NAME, CodeTable
 from uavmesh.uav.config import NodeConfig, SensorConfig
-from uavmesh.uav.errors import TransmitterError
+from uavmesh.uav.errors import TransmitterError, UavConfigError
 from uavmesh.uav.executor import Executor
 from uavmesh.uav.flightlog import FlightLog
 from uavmesh.uav.gpstime import GpsTime
 from uavmesh.uav.messages import TIME_REFERENCE_TYPE, time_seconds
-from uavmesh.uav.registry import SensorSpec, resolve_sensors
+from uavmesh.uav.registry import SIM_PREFIX, SensorSpec, resolve_sensors
 from uavmesh.uav.sensor import Sensor, SensorContext, SensorRunner
+from uavmesh.uav.simulation import NodeSimulation, Simulator
 from uavmesh.uav.transmitter import Transmitter
 
 log = logging.getLogger(__name__)
-
-SIM_STEP_S = 0.2
 
 
 def default_clock(config: NodeConfig) -> Clock:
@@ -76,7 +76,8 @@ def load_signer_for(config: NodeConfig) -> Any:
 
 
 class UavNode:
-    """One aircraft's runtime. Pass ``transport=None`` for a node that only logs."""
+    """One aircraft's runtime. Pass ``transport=None`` for a node that only logs, and a
+    ``simulator`` for a simulated one (``[sim]`` or ``sim.*`` sensors)."""
 
     def __init__(
         self,
@@ -90,6 +91,7 @@ class UavNode:
         sensors: Sequence[SensorSpec] | None = None,
         signer: Any = None,
         own_transport: bool = False,
+        simulator: Simulator | None = None,
     ) -> None:
         self.config = config
         self.hostname = config.hostname
@@ -103,12 +105,13 @@ class UavNode:
         self.codes = CodeTable(self.flight_dir / TABLE_NAME)
         self.transport = transport
         self._own_transport = own_transport
-        self.sim = self._make_sim(atmosphere, sensors)
+        self.sim = self._make_sim(simulator, atmosphere, sensors)
         self.transmitter = self._make_transmitter(transport, signer)
         self.runners: list[SensorRunner] = []
         self._started = False
         self._threaded = False
-        specs = sensors if sensors is not None else resolve_sensors(config)
+        kinds = simulator.sensor_kinds if simulator is not None else {}
+        specs = sensors if sensors is not None else resolve_sensors(config, kinds)
         for spec in specs:
             self._add_runner(spec)
 
@@ -132,33 +135,22 @@ class UavNode:
             queue_size=cfg.queue,
         )
 
-    def _make_sim(self, atmosphere: Any, sensors: Sequence[SensorSpec] | None) -> Any:
+    def _make_sim(
+        self, simulator: Simulator | None, atmosphere: Any, sensors: Sequence[SensorSpec] | None
+    ) -> Any:
         wants_sim = (
             self.config.sim is not None
-            or any(s.kind.startswith("sim.") for s in self.config.sensor)
+            or any(s.kind.startswith(SIM_PREFIX) for s in self.config.sensor)
             or any(spec.is_sim for spec in sensors or ())
         )
         if not wants_sim:
             return None
-        from uavmesh.uav.simflight import SimFlight
-        from uavmesh.uav.simsensors import build_simulation
-
-        cfg = self.config.sim_or_default
-        flight = SimFlight(
-            self.clock,
-            cfg.start,
-            dt=SIM_STEP_S,
-            loiter_roll=math.radians(cfg.loiter_roll_deg),
-            map_size=cfg.map_size,
-            gps_time=self.gps.to_gps_or_nominal,
-        )
-        flight.attach(self.bus)
-
-        def fly() -> None:
-            flight.advance()
-
-        self.executor.create_timer(SIM_STEP_S, fly)
-        return build_simulation(cfg, flight, atmosphere=atmosphere, t0=self.clock.now())
+        if simulator is None:
+            raise UavConfigError(
+                "sim", "a simulated node needs a simulator: pass simulator=uavmesh.sim.SIMULATOR"
+            )
+        simulation: NodeSimulation = simulator.build(self, atmosphere)
+        return simulation
 
     def _make_transmitter(self, transport: Transport | None, signer: Any) -> Transmitter | None:
         if transport is None:
@@ -311,8 +303,7 @@ class UavNode:
                 "local_topics": tx.local_topics,
             }
         if self.sim is not None:
-            state = self.sim.flight.state
-            out["sim"] = {"x": state.x, "y": state.y, "psi": state.psi, "cell": list(state.cell)}
+            out["sim"] = self.sim.stats()
         return out
 
 

@@ -1,7 +1,7 @@
 """Models behind the simulated sensors (``sim.gps``, ``sim.pth``, ``sim.wind``, ``sim.gas``).
 
 Pure functions and small value types, no runtime: the on-board ``Sensor`` classes that publish
-them live in :mod:`uavmesh.uav.simsensors` (``world`` sits below ``uav`` and never imports it).
+them live in :mod:`uavmesh.sim.sensors` (``world`` sits below ``sim`` and never imports it).
 
 * :class:`GeoOrigin` maps the local metric frame (x east, y north, metres; map cell = 10 m)
   to WGS-84 latitude / longitude around an origin, and back.

@@ -28,14 +28,20 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
+from uavmesh.sim.errors import SimError
+from uavmesh.sim.flight import FlightState, SimFlight
 from uavmesh.uav.config import SimConfig, StrictSensorConfig
-from uavmesh.uav.errors import UavError
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.messages import time_msg
 from uavmesh.uav.sensor import Sensor
-from uavmesh.uav.simflight import CELL_M, FlightState, SimFlight
 from uavmesh.world import Atmosphere, GaussianPlume, WindField
-from uavmesh.world.sensors import GeoOrigin, isa_pressure_hpa, isa_temperature_c, ppm_from_g_m3
+from uavmesh.world.sensors import (
+    CELL_M,
+    GeoOrigin,
+    isa_pressure_hpa,
+    isa_temperature_c,
+    ppm_from_g_m3,
+)
 
 __all__ = [
     "SimGas",
@@ -43,6 +49,7 @@ __all__ = [
     "SimPth",
     "SimWind",
     "Simulation",
+    "build_simulation",
     "default_atmosphere",
 ]
 
@@ -81,11 +88,16 @@ class Simulation:
     def state(self) -> FlightState:
         return self.flight.state
 
+    def stats(self) -> dict[str, Any]:
+        """Where the aircraft is now, JSON-friendly (for the node's stats)."""
+        state = self.flight.state
+        return {"x": state.x, "y": state.y, "psi": state.psi, "cell": list(state.cell)}
+
 
 def _simulation(sensor: Sensor) -> Simulation:
     sim = sensor.context.sim
     if not isinstance(sim, Simulation):
-        raise UavError(f"sensor {sensor.name} ({sensor.config.kind}) needs a simulation: add [sim]")
+        raise SimError(f"sensor {sensor.name} ({sensor.config.kind}) needs a simulation: add [sim]")
     return sim
 
 

@@ -1,9 +1,9 @@
 """A simulated flight: the Dubins aircraft of the planner, flown on the node's clock.
 
 The aircraft model is :class:`uavmesh.plan.aircraft.Aircraft` (the planner's own kinematics,
-so a plan flies as the planner predicted it); this module is the only place in ``uav`` that
-imports ``plan``. Without a plan the aircraft holds a fixed loiter roll, or flies the roll its
-:attr:`SimFlight.fallback` picks from its state (a mission sets a geofenced loiter). Uplinked
+so a plan flies as the planner predicted it). Without a plan the aircraft holds a fixed
+loiter roll, or flies the roll its :attr:`SimFlight.fallback` picks from its state (a mission
+sets a geofenced loiter). Uplinked
 ``uavmesh_msgs/msg/RollPlan`` messages (``header.stamp``: GPS time at which ``roll[0]``
 starts; each roll held ``dt`` seconds) replace the loiter while they last; a newer plan
 overrides an older one from its start on.
@@ -25,17 +25,18 @@ from typing import Any
 
 import numpy as np
 
-from uavmesh.plan.aircraft import Aircraft
+from uavmesh.msgs import ROLL_PLAN_TYPE
+from uavmesh.plan.aircraft import MAX_ROLL, Aircraft
 from uavmesh.uav.bus import Bus, BusMessage, Subscription
 from uavmesh.uav.clock import Clock
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.messages import time_seconds
+from uavmesh.world.sensors import CELL_M
+
+__all__ = ["FlightState", "Plan", "SimFlight"]
 
 log = logging.getLogger(__name__)
 
-ROLL_PLAN_TYPE = "uavmesh_msgs/msg/RollPlan"
-MAX_ROLL = math.radians(40.0)
-CELL_M = 10.0
 _TIME_EPS = 1e-6
 """Seconds of slack when comparing step times (Unix-epoch floats carry ~2e-7 s of rounding)."""
 

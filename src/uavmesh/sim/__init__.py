@@ -1,0 +1,40 @@
+"""Simulated aircraft and sensors: what ``[sim]`` in a node's configuration runs.
+
+Above ``uav``, ``world`` and ``plan``, below ``mission`` (DESIGN layout). The flight is the
+planner's own aircraft (:class:`SimFlight`, flying uplinked ``RollPlan`` messages); the
+sensors (:class:`SimGps`, :class:`SimPth`, :class:`SimWind`, :class:`SimGas`) read the
+world's atmosphere at the aircraft. A node runs them when given :data:`SIMULATOR`::
+
+    node = UavNode(load_config(path, SIMULATOR.sensor_kinds), simulator=SIMULATOR)
+"""
+
+from uavmesh.sim.errors import SimError
+from uavmesh.sim.flight import FlightState, Plan, SimFlight
+from uavmesh.sim.onboard import SIM_SENSOR_KINDS, SIM_STEP_S, SIMULATOR, NodeSimulator
+from uavmesh.sim.sensors import (
+    SimGas,
+    SimGps,
+    SimPth,
+    Simulation,
+    SimWind,
+    build_simulation,
+    default_atmosphere,
+)
+
+__all__ = [
+    "SIMULATOR",
+    "SIM_SENSOR_KINDS",
+    "SIM_STEP_S",
+    "FlightState",
+    "NodeSimulator",
+    "Plan",
+    "SimError",
+    "SimFlight",
+    "SimGas",
+    "SimGps",
+    "SimPth",
+    "SimWind",
+    "Simulation",
+    "build_simulation",
+    "default_atmosphere",
+]

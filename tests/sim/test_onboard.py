@@ -1,0 +1,46 @@
+"""The simulator a node is given for ``[sim]``: sensor kinds, flight, the node's stats."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from rosbags.typesys.store import Typestore
+
+from tests.uav.helpers import node_config
+from uavmesh.sim import SIM_SENSOR_KINDS, SIM_STEP_S, SIMULATOR, SimFlight, SimGas, Simulation
+from uavmesh.uav import ManualClock, UavConfigError, UavNode, parse_config, resolve_sensors
+
+T0 = 1_700_000_000.0
+
+
+def test_sim_kinds_resolve_only_through_the_simulator(tmp_path: Path) -> None:
+    config = parse_config(node_config(tmp_path, sensor=[{"kind": "sim.gas"}]))
+    [spec] = resolve_sensors(config, SIMULATOR.sensor_kinds)
+    assert spec.cls is SimGas and spec.name == "gas" and spec.is_sim
+    assert set(SIM_SENSOR_KINDS) == {"sim.gps", "sim.pth", "sim.wind", "sim.gas"}
+    with pytest.raises(UavConfigError, match="needs a simulator"):
+        resolve_sensors(config)
+
+
+def test_a_simulated_node_needs_a_simulator(tmp_path: Path, store: Typestore) -> None:
+    config = parse_config(node_config(tmp_path, sim={"seed": 2}))
+    with pytest.raises(UavConfigError, match="simulator"):
+        UavNode(config, store=store, clock=ManualClock(T0))
+
+
+def test_the_simulator_flies_the_node_on_its_clock(tmp_path: Path, store: Typestore) -> None:
+    clock = ManualClock(T0)
+    config = parse_config(node_config(tmp_path, sim={"seed": 2, "start": [30.0, 20.0, 0.0]}))
+    node = UavNode(config, store=store, clock=clock, simulator=SIMULATOR)
+    assert isinstance(node.sim, Simulation) and isinstance(node.sim.flight, SimFlight)
+    assert node.sim.flight.dt == SIM_STEP_S
+    node.start(threaded=False)
+    try:
+        node.spin_until(T0 + 2.0)
+    finally:
+        node.stop()
+    # the node's timer flew it (nothing read the state before): up to the last step by 2 s
+    assert node.sim.flight.trajectory[-1].time >= T0 + 2.0 - SIM_STEP_S - 1e-6
+    stats = node.stats()["sim"]
+    assert stats["cell"] == list(node.sim.flight.state.cell) and stats["x"] != 30.0
