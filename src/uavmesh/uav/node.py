@@ -40,7 +40,7 @@ from uavmesh.uav.gpstime import GpsTime
 from uavmesh.uav.messages import TIME_REFERENCE_TYPE, time_seconds
 from uavmesh.uav.registry import SIM_PREFIX, SensorSpec, resolve_sensors
 from uavmesh.uav.sensor import Sensor, SensorContext, SensorRunner
-from uavmesh.uav.simulation import NodeSimulation, Simulator
+from uavmesh.uav.simulation import Simulator
 from uavmesh.uav.transmitter import Transmitter
 
 log = logging.getLogger(__name__)
@@ -149,8 +149,7 @@ class UavNode:
             raise UavConfigError(
                 "sim", "a simulated node needs a simulator: pass simulator=uavmesh.sim.SIMULATOR"
             )
-        simulation: NodeSimulation = simulator.build(self, atmosphere)
-        return simulation
+        return simulator.build(self, atmosphere)
 
     def _make_transmitter(self, transport: Transport | None, signer: Any) -> Transmitter | None:
         if transport is None:
