@@ -15,7 +15,7 @@ import time
 
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import CommandLog
-from uavmesh.uav.simflight import Plan
+from uavmesh.sim.flight import Plan
 
 ROUND_S = 2.0
 DT = 0.2

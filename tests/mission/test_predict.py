@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import CommandLog
-from uavmesh.uav.simflight import Plan
+from uavmesh.sim.flight import Plan
 
 DT = 0.2
 LOITER = SafeLoiter((100, 50))
