@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from uavmesh.mission.planner import RoundInput, RoundPlanner, lawnmower_spacing
+from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.belief import BeliefMap
+from uavmesh.plan.policies import lawnmower_spacing
 from uavmesh.plan.presets import get_preset
 
 PRESET = get_preset("uavmesh")
@@ -26,7 +27,7 @@ def inputs(step: int = 0) -> tuple[BeliefMap, np.ndarray, RoundInput]:
 
 @pytest.mark.parametrize("policy", ["sac", "greedy", "lawnmower"])
 def test_a_round_has_ten_rolls_for_each_known_aircraft(policy: str) -> None:
-    planner = RoundPlanner(PRESET, 3, policy)  # type: ignore[arg-type]
+    planner = RoundPlanner(PRESET, 3, policy)
     belief, wind, rin = inputs()
     plans = planner.plan(belief, wind, rin)
     assert plans[1] is None  # no pose yet: nothing to plan

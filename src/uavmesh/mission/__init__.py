@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 from uavmesh.mission.errors import MissionConfigError, MissionError
 
 if TYPE_CHECKING:
-    from uavmesh.mission.config import POLICIES, ROUND_STEPS, MissionConfig
+    from uavmesh.mission.config import ROUND_STEPS, MissionConfig
     from uavmesh.mission.failsafe import SafeLoiter
     from uavmesh.mission.loop import PlannerLoop
     from uavmesh.mission.picture import GroundPicture
@@ -33,7 +33,6 @@ if TYPE_CHECKING:
     from uavmesh.mission.world import MissionWorld, build_world
 
 __all__ = [
-    "POLICIES",
     "ROUND_STEPS",
     "GroundPicture",
     "Mission",
@@ -53,7 +52,7 @@ __all__ = [
 ]
 
 _LAZY = {
-    "POLICIES": "config", "ROUND_STEPS": "config", "MissionConfig": "config",
+    "ROUND_STEPS": "config", "MissionConfig": "config",
     "SafeLoiter": "failsafe",
     "PlannerLoop": "loop", "GroundPicture": "picture", "RoundPlanner": "planner",
     "PlumeEstimate": "plume_fit", "fit_plume": "plume_fit", "MissionResult": "result",

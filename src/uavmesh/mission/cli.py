@@ -51,6 +51,8 @@ def _non_negative_float(text: str) -> float:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from uavmesh.plan.registry import policy_names
+
     p = subparsers.add_parser(
         "mission",
         help="fly a simulated fleet over the emulated mesh, mapping wind and a gas plume",
@@ -63,8 +65,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="simulated seconds (default 300)")
     p.add_argument("--speed", type=_positive_float, default=None, metavar="X",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEED:g})")
-    p.add_argument("--policy", choices=("sac", "greedy", "lawnmower"), default="sac",
-                   help="planner: turn-taking SAC (default), greedy or lawnmower")
+    p.add_argument("--policy", default="sac", metavar="NAME|DIR",
+                   help=f"planner: {', '.join(policy_names(mission=True))} (default sac: the "
+                   "shipped policy, turn-taking) or a trained policy directory")
     p.add_argument("--preset", default="uavmesh", help="POMDP preset (default uavmesh)")
     p.add_argument("--relay", action="store_true",
                    help="add a relay half-way between the ground station and the map")

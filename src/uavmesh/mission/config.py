@@ -14,12 +14,10 @@ from typing import Literal
 from uavmesh.mission.errors import MissionConfigError
 from uavmesh.uav.config import DEFAULT_ORIGIN
 
-__all__ = ["MAX_UAVS", "POLICIES", "ROUND_STEPS", "MissionConfig", "PolicyName", "ViewMode"]
+__all__ = ["MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode"]
 
-PolicyName = Literal["sac", "greedy", "lawnmower"]
 ViewMode = Literal["auto", "tty", "plain", "off"]
 
-POLICIES: tuple[str, ...] = ("sac", "greedy", "lawnmower")
 ROUND_STEPS = 10
 """Steps of one planning round (H, DESIGN §6); a ``RollPlan`` carries exactly this many rolls."""
 MAX_UAVS = 16
@@ -47,7 +45,9 @@ class MissionConfig:
     uavs: int = 3
     duration_s: float = 300.0
     speed: float = 5.0
-    policy: PolicyName = "sac"
+    policy: str = "sac"
+    """A policy registered for missions (:mod:`uavmesh.plan.registry`) or a trained policy
+    directory."""
     preset: str = "uavmesh"
     relay: bool = False
     seed: int = 1
@@ -97,14 +97,20 @@ class MissionConfig:
             raise MissionConfigError(f"speed must be at most 100, got {self.speed}")
         if self.realtime and self.speed != 1.0:
             raise MissionConfigError("realtime runs at speed 1; do not give another speed")
-        if self.policy not in POLICIES:
-            raise MissionConfigError(
-                f"policy must be one of {', '.join(POLICIES)}, got {self.policy!r}"
-            )
+        self._check_policy()
         self._check_preset()
         self._check_numbers()
         if self.view not in ("auto", "tty", "plain", "off"):
             raise MissionConfigError(f"view must be auto, tty, plain or off, got {self.view!r}")
+
+    def _check_policy(self) -> None:
+        from uavmesh.plan.errors import PolicyError
+        from uavmesh.plan.registry import resolve_policy
+
+        try:
+            resolve_policy(self.policy, mission=True)
+        except PolicyError as exc:
+            raise MissionConfigError(f"policy: {exc}") from exc
 
     def _check_preset(self) -> None:
         from uavmesh.plan.presets import PRESETS

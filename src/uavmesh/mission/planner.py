@@ -6,11 +6,14 @@ built from what the ground knows: the belief from the received winds, the GP win
 estimated pose at the round's start. The cells an aircraft will have flown between its last
 received wind and the round's start are written into that belief as predicted footprints.
 
-* ``sac`` -- turn-taking (:class:`~uavmesh.plan.turntaking.TurnTakingPlanner`) with the
-  preset's trained policy (:class:`~uavmesh.plan.onnx_policy.OnnxPolicy`);
-* ``greedy`` / ``lawnmower`` -- every aircraft flies its baseline for H steps on one copy
-  of the planning world, all stepping together (no turn-taking); a lawnmower keeps its lanes
-  from round to round.
+The policy is built by name (or from a trained policy directory) through the plan's registry
+(:mod:`uavmesh.plan.registry`), told that the planning world's wind is an estimate:
+
+* a policy with a critic (``sac``, a trained directory) plans in turns
+  (:class:`~uavmesh.plan.turntaking.TurnTakingPlanner`);
+* any other (``greedy``, ``lawnmower``, ...) -- every aircraft flies it for H steps on one
+  copy of the planning world, all stepping together (no turn-taking); a lawnmower keeps its
+  lanes from round to round.
 
 The observation's time feature ``t / T`` wraps within the preset's episode, so a mission
 longer than the training episode stays inside what the policy was trained on.
@@ -33,23 +36,18 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from uavmesh.mission.config import ROUND_STEPS, PolicyName
+from uavmesh.mission.config import ROUND_STEPS
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.plan.belief import BeliefMap
-from uavmesh.plan.policies import (
-    GreedyPolicy,
-    IndependentPlanner,
-    LawnmowerPolicy,
-    Policy,
-    PolicyContext,
-)
+from uavmesh.plan.policies import IndependentPlanner, Policy, PolicyContext, ValuePolicy
 from uavmesh.plan.presets import Preset
+from uavmesh.plan.registry import PolicySpec, build_policy
 from uavmesh.plan.sim import ExplorationSim
 from uavmesh.plan.turntaking import TurnTakingPlanner
 
-__all__ = ["RoundInput", "RoundPlanner", "lawnmower_spacing"]
+__all__ = ["RoundInput", "RoundPlanner"]
 
 log = logging.getLogger(__name__)
 
@@ -70,20 +68,10 @@ class RoundInput:
     """Cells each aircraft flies before the start whose winds have not arrived yet."""
 
 
-def lawnmower_spacing(preset: Preset) -> float:
-    """Lane spacing from the prior wind: the footprint's FWHM at the expected ``|w|``.
-
-    The lawnmower's default spacing reads the true wind; the ground only knows the generator,
-    whose control values are uniform in ``[-a, a]``, so ``E|w| = a / 2``.
-    """
-    var = max(preset.cov_scale * preset.wind_amplitude / 2.0, preset.var_floor)
-    return float(2.0 * np.sqrt(2.0 * np.log(2.0)) * np.sqrt(var))
-
-
 class RoundPlanner:
     """Plans H = 10 steps for every aircraft (roll angles in radians)."""
 
-    def __init__(self, preset: Preset, n_uavs: int, policy: PolicyName, *, seed: int = 0,
+    def __init__(self, preset: Preset, n_uavs: int, policy: str, *, seed: int = 0,
                  sac_dir: Path | None = None, horizon: int = ROUND_STEPS,
                  loiter: SafeLoiter | None = None) -> None:
         self.preset = preset
@@ -98,23 +86,16 @@ class RoundPlanner:
         self._fresh = [True] * n_uavs
         self.window = True
         self._tt: TurnTakingPlanner | None = None
-        self._policies: list[Policy] = []
-        if policy == "sac":
-            self._setup_sac(sac_dir)
-        elif policy == "greedy":
-            self._policies = [GreedyPolicy() for _ in range(n_uavs)]
-        else:
-            spacing = lawnmower_spacing(preset)
-            self._policies = [LawnmowerPolicy(spacing=spacing) for _ in range(n_uavs)]
-
-    def _setup_sac(self, sac_dir: Path | None) -> None:
-        from uavmesh.plan.onnx_policy import OnnxPolicy
-        from uavmesh.plan.shipped import shipped_policy_dir
-
-        directory = sac_dir if sac_dir is not None else shipped_policy_dir(self.preset.name)
-        policy = OnnxPolicy(directory)
-        self.window = policy.window
-        self._tt = TurnTakingPlanner([policy] * self.n, horizon=self.horizon)
+        self._policies: list[Policy] = [
+            build_policy(policy, PolicySpec(preset, n_uavs, i, seed, directory=sac_dir,
+                                            wind_known=False), mission=True)
+            for i in range(n_uavs)
+        ]
+        critics = [p for p in self._policies if isinstance(p, ValuePolicy)]
+        if len(critics) == n_uavs:
+            # A trained policy says which observation it was trained on (windowed or full map).
+            self.window = bool(getattr(critics[0], "window", True))
+            self._tt = TurnTakingPlanner(critics, horizon=self.horizon)
 
     def warm_up(self, prior: FloatArray) -> None:
         """Plan one throw-away round and fit a wind estimate once, before the clock starts:

@@ -10,7 +10,9 @@ Importing this package registers ``uavmesh/Exploration-v0`` with Gymnasium. Heav
 * :class:`ExplorationEnv` (``uavmesh/Exploration-v0``), :class:`MultiExplorationEnv`
   (PettingZoo AEC).
 * :class:`Policy`, :class:`PolicyContext`, :class:`GreedyPolicy`, :class:`LawnmowerPolicy`,
-  :class:`RandomPolicy`, :func:`make_policy`; :class:`Planner`, :class:`IndependentPlanner`.
+  :class:`RandomPolicy`; :class:`Planner`, :class:`IndependentPlanner`.
+* :data:`POLICY_REGISTRY` -- every policy by name; :class:`PolicySpec`, :func:`build_policy`,
+  :func:`make_policy`, :func:`resolve_policy`, :func:`register_policy`.
 * :func:`evaluate`, :func:`run_episode`, :class:`EvalResult`, :func:`fit_wind` (GP).
 """
 
@@ -32,7 +34,6 @@ from uavmesh.plan.errors import (
     StateError,
 )
 from uavmesh.plan.policies import (
-    BASELINES,
     GREEDY_ROLLS,
     GreedyPolicy,
     IndependentPlanner,
@@ -42,9 +43,21 @@ from uavmesh.plan.policies import (
     PolicyContext,
     RandomPolicy,
     ValuePolicy,
-    make_policy,
+    lawnmower_spacing,
 )
 from uavmesh.plan.presets import PRESETS, THESIS_2022, UAVMESH, Preset, get_preset
+from uavmesh.plan.registry import (
+    POLICY_REGISTRY,
+    PolicyEntry,
+    PolicyFactory,
+    PolicySpec,
+    build_policy,
+    make_policy,
+    policy_names,
+    register_policy,
+    resolve_policy,
+    unregister_policy,
+)
 from uavmesh.plan.sim import ExplorationSim, Measurement, Observation, StepOutcome
 
 if TYPE_CHECKING:
@@ -53,9 +66,9 @@ if TYPE_CHECKING:
     from uavmesh.plan.wind_estimate import fit_wind, wind_rmse
 
 __all__ = [
-    "BASELINES",
     "ENV_ID",
     "GREEDY_ROLLS",
+    "POLICY_REGISTRY",
     "PRESETS",
     "THESIS_2022",
     "UAVMESH",
@@ -76,7 +89,10 @@ __all__ = [
     "Planner",
     "Policy",
     "PolicyContext",
+    "PolicyEntry",
     "PolicyError",
+    "PolicyFactory",
+    "PolicySpec",
     "Preset",
     "PresetError",
     "RandomPolicy",
@@ -84,15 +100,21 @@ __all__ = [
     "StepOutcome",
     "ValuePolicy",
     "binary_entropy",
+    "build_policy",
     "cell_of",
     "evaluate",
     "fit_wind",
     "footprint_variances",
     "get_preset",
+    "lawnmower_spacing",
     "make_policy",
     "make_preset",
     "on_map",
+    "policy_names",
+    "register_policy",
+    "resolve_policy",
     "run_episode",
+    "unregister_policy",
     "wind_rmse",
     "wrap_angle",
 ]

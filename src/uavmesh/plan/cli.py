@@ -5,7 +5,9 @@
     uavmesh evaluate --policy greedy,lawnmower,random --uavs 1,2,3 --episodes 100 \\
         --seed 0 --preset thesis-2022 --json --plot plots/ --workers 2
 
-Only argparse and the standard library are imported here; the planner loads in the handler.
+Only argparse and the standard library are imported at the top; the policy names come from
+the registry (:mod:`uavmesh.plan.registry`) when the parser is built, the planner loads in the
+handler.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ def _names(text: str) -> list[str]:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from uavmesh.plan.registry import policy_names
+
     p = subparsers.add_parser(
         "evaluate",
         help="evaluate planning policies (baselines, trained) on the exploration POMDP",
@@ -54,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_names,
         default=["greedy", "lawnmower", "random"],
         metavar="NAME|PATH[,...]",
-        help="greedy, lawnmower, random, sac (the shipped policy of --preset) or an exported "
+        help=f"{', '.join(policy_names())} (sac: the shipped policy of --preset) or a trained "
         "policy directory; comma-separated (default: greedy,lawnmower,random)",
     )
     p.add_argument(
@@ -104,8 +108,8 @@ def _table(rows: list[dict[str, Any]]) -> str:
 def run(args: argparse.Namespace) -> int:
     from uavmesh.plan.errors import PlanError
     from uavmesh.plan.evaluation import evaluate, make_planner, plot_results
-    from uavmesh.plan.policies import make_policy
     from uavmesh.plan.presets import get_preset
+    from uavmesh.plan.registry import PolicySpec, build_policy
 
     if args.episodes < 1 or args.workers < 1:
         print("uavmesh evaluate: --episodes and --workers must be >= 1", file=sys.stderr)
@@ -116,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         preset = get_preset(args.preset)
         for name in args.policy:  # fail before any work (and before the progress bar)
-            make_planner([make_policy(name, preset.name, not args.full_map)], args.turn_taking)
+            spec = PolicySpec(preset, window=not args.full_map)
+            make_planner([build_policy(name, spec)], args.turn_taking)
     except PlanError as exc:
         print(f"uavmesh evaluate: {exc}", file=sys.stderr)
         return EXIT_USAGE

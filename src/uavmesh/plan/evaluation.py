@@ -36,8 +36,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmesh.plan.errors import PolicyError
-from uavmesh.plan.policies import IndependentPlanner, Planner, Policy, PolicyContext, make_policy
+from uavmesh.plan.policies import IndependentPlanner, Planner, Policy, PolicyContext
 from uavmesh.plan.presets import Preset, get_preset
+from uavmesh.plan.registry import PolicySpec, build_policy
 from uavmesh.plan.sim import ExplorationSim
 
 __all__ = [
@@ -127,7 +128,9 @@ def run_episode(
     world_ss, uav_ss = episode_seeds(seed, episode, n_uavs)
     sim = ExplorationSim(p, n_uavs, window=window, record=True)
     sim.reset(np.random.default_rng(world_ss))
-    policies = [make_policy(policy, p.name, window) for _ in range(n_uavs)]
+    policies = [
+        build_policy(policy, PolicySpec(p, n_uavs, i, seed, window)) for i in range(n_uavs)
+    ]
     contexts = [PolicyContext(sim, i, np.random.default_rng(uav_ss[i])) for i in range(n_uavs)]
     planner = make_planner(policies, turn_taking)
     planner.reset(sim, contexts)
@@ -261,7 +264,7 @@ def evaluate(
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
     for name in policies:
-        make_planner([make_policy(name, p.name, window)], turn_taking)  # fail early
+        make_planner([build_policy(name, PolicySpec(p, window=window))], turn_taking)  # fail early
     tasks = [
         (p, name, n, seed, e, turn_taking, window, keep_trajectories and e == 0, compute_wind_rmse)
         for name in policies

@@ -14,26 +14,25 @@ the critic, each plans H steps on a copy of the world -- :meth:`ExplorationSim.c
 which the earlier UAVs' predicted footprints were written) implements the same
 :class:`Planner` protocol and keeps its round's plan between calls.
 
-Policies here are stateful per UAV: build one per UAV (:func:`make_policy`) and call
+Policies here are stateful per UAV: build one per UAV (by name through
+:mod:`uavmesh.plan.registry`) and call
 :meth:`Policy.reset` at the start of each episode.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from uavmesh.plan.errors import PolicyError
+from uavmesh.plan.presets import Preset
 from uavmesh.plan.sim import ExplorationSim, Observation
 
 __all__ = [
-    "BASELINES",
     "GREEDY_ROLLS",
     "GreedyPolicy",
     "IndependentPlanner",
@@ -43,7 +42,7 @@ __all__ = [
     "PolicyContext",
     "RandomPolicy",
     "ValuePolicy",
-    "make_policy",
+    "lawnmower_spacing",
 ]
 
 #: The greedy baseline's K = 17 candidate actions: rolls -40°..40°, 5° apart.
@@ -224,42 +223,15 @@ class RandomPolicy:
         return float(ctx.generator().uniform(-1.0, 1.0))
 
 
-BASELINES: dict[str, type[GreedyPolicy] | type[LawnmowerPolicy] | type[RandomPolicy]] = {
-    "greedy": GreedyPolicy,
-    "lawnmower": LawnmowerPolicy,
-    "random": RandomPolicy,
-}
+def lawnmower_spacing(preset: Preset) -> float:
+    """Lane spacing from the prior wind: the footprint's FWHM at the expected ``|w|``.
 
-
-def make_policy(spec: str, preset: str | None = None, window: bool = True) -> Policy:
-    """A policy from a name (``greedy``, ``lawnmower``, ``random``, ``sac``) or a model path.
-
-    ``sac`` is the shipped SAC policy of ``preset`` (windowed or full-map); a path names an
-    exported policy directory (``actor.onnx``, ``critic.onnx``, ``policy.json``) or a file in
-    it. Baselines are fresh per call (they keep per-UAV state); trained policies are stateless
-    and shared.
+    The lawnmower's default spacing reads the true wind; a planner that only knows the wind
+    generator (the mission's ground) uses this: its control values are uniform in ``[-a, a]``,
+    so ``E|w| = a / 2``.
     """
-    cls = BASELINES.get(spec)
-    if cls is not None:
-        return cls()
-    if spec == "sac":
-        from uavmesh.plan.shipped import shipped_policy_dir
-
-        return _onnx_policy(str(shipped_policy_dir(preset or "uavmesh", window)), "sac")
-    path = Path(spec)
-    if path.exists():
-        return _onnx_policy(str(path.parent if path.is_file() else path), None)
-    raise PolicyError(
-        f"unknown policy {spec!r}; choose one of {', '.join([*BASELINES, 'sac'])} or a path"
-    )
-
-
-@functools.lru_cache(maxsize=16)
-def _onnx_policy(directory: str, name: str | None) -> Policy:
-    from uavmesh.plan.onnx_policy import OnnxPolicy
-
-    policy: Policy = OnnxPolicy(Path(directory), name=name)
-    return policy
+    var = max(preset.cov_scale * preset.wind_amplitude / 2.0, preset.var_floor)
+    return float(2.0 * np.sqrt(2.0 * np.log(2.0)) * np.sqrt(var))
 
 
 class Planner(Protocol):
