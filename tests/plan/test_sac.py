@@ -10,6 +10,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+import torch
 from stable_baselines3 import SAC
 
 from uavmesh.plan.onnx_policy import OnnxPolicy
@@ -98,6 +99,39 @@ def test_onnx_policy_acts_in_range(trained: Path) -> None:
     assert isinstance(policy.value(obs, action), float)
 
 
+def _critic_step(model: SAC, env_config: TrainConfig) -> None:
+    """One gradient step of a critic loss (towards a fixed target) with the critic's optimiser."""
+    env = make_env(env_config)
+    images, vectors = [], []
+    for seed in range(8):
+        obs, _ = env.reset(seed=seed)
+        images.append(obs["image"])
+        vectors.append(obs["vector"])
+    batch = {
+        "image": torch.as_tensor(np.stack(images)),
+        "vector": torch.as_tensor(np.stack(vectors)),
+    }
+    actions = torch.linspace(-1.0, 1.0, 8).reshape(8, 1)
+    model.policy.set_training_mode(True)
+    q1, q2 = model.critic(batch, actions)
+    loss = ((q1 - 5.0) ** 2).mean() + ((q2 - 5.0) ** 2).mean()
+    model.critic.optimizer.zero_grad()
+    loss.backward()
+    model.critic.optimizer.step()
+
+
+def test_the_critic_trains_its_own_cnn(trained: Path) -> None:
+    model = SAC.load(trained / "best.zip", device="cpu")
+    assert model.critic.features_extractor is not model.actor.features_extractor
+    critic_cnn = [p.detach().clone() for p in model.critic.features_extractor.parameters()]
+    actor_cnn = [p.detach().clone() for p in model.actor.features_extractor.parameters()]
+    _critic_step(model, tiny_config(trained))
+    after = list(model.critic.features_extractor.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(critic_cnn, after, strict=True))
+    actor_after = model.actor.features_extractor.parameters()
+    assert all(torch.equal(a, b) for a, b in zip(actor_cnn, actor_after, strict=True))
+
+
 def test_out_dir_is_never_overwritten(trained: Path) -> None:
     with pytest.raises(TrainConfigError, match="not empty"):
         train(tiny_config(trained))
@@ -108,10 +142,16 @@ def test_resume_continues_from_checkpoint(trained: Path, tmp_path: Path) -> None
 
     run = tmp_path / "copy"
     shutil.copytree(trained, run)
-    result = train(tiny_config(run, steps=450), resume=True)
+    result = train(tiny_config(run, steps=450, learning_rate=2e-4), resume=True)
     assert result.steps == 450
     steps = [json.loads(x)["step"] for x in (run / "eval.jsonl").read_text().splitlines()]
     assert steps == [150, 300, 450]
+    (change,) = [json.loads(x) for x in (run / "resume.jsonl").read_text().splitlines()]
+    assert change == {"step": 300, "learning_rate": 2e-4, "previous_learning_rate": 5e-5}
+    model = SAC.load(run / "final.zip", device="cpu")
+    assert model.learning_rate == 2e-4 and model.lr_schedule(1.0) == 2e-4
+    for optimizer in (model.actor.optimizer, model.critic.optimizer):
+        assert [g["lr"] for g in optimizer.param_groups] == [2e-4]
 
 
 def test_resume_without_checkpoint_is_an_error(tmp_path: Path) -> None:

@@ -41,7 +41,9 @@ class TrainConfig:
     target_update_interval: int = 20
     net_arch: tuple[int, ...] = (256, 256)
     image_features: int = 64
-    share_features_extractor: bool = True
+    share_features_extractor: bool = False
+    """SB3 trains a shared extractor through the actor only (the critic's pass runs without
+    gradients and its optimiser leaves the extractor out): the critic's CNN could not learn."""
     eval_every: int = 10_000
     eval_episodes: int = 10
     eval_seed: int = 1_000_000

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from tqdm import tqdm
 
 import uavmesh.plan  # noqa: F401  (registers uavmesh/Exploration-v0)
@@ -172,10 +173,11 @@ def _change_learning_rate(model: SAC, config: TrainConfig) -> None:
     """Continue with another learning rate; the change is recorded in ``resume.jsonl``."""
     old = model.learning_rate
     model.learning_rate = config.learning_rate
-    model._setup_lr_schedule()
+    # SB3 sets every optimiser's rate from ``lr_schedule`` at each update; set both so the
+    # saved checkpoints and the optimisers agree from the first step on.
+    model.lr_schedule = FloatSchedule(config.learning_rate)
     for optimizer in (model.actor.optimizer, model.critic.optimizer):
-        for group in optimizer.param_groups:
-            group["lr"] = config.learning_rate
+        update_learning_rate(optimizer, config.learning_rate)
     with (config.out / "resume.jsonl").open("a") as fh:
         fh.write(
             json.dumps(
