@@ -159,9 +159,9 @@ def build_policy(text: str, spec: PolicySpec, *, mission: bool = False) -> Polic
     return POLICY_REGISTRY[resolved].factory(spec)
 
 
-def make_policy(spec: str, preset: str | None = None, window: bool = True) -> Policy:
+def make_policy(name: str, preset: str | None = None, window: bool = True) -> Policy:
     """A policy from a registered name or a trained-policy path, for ``preset``'s first UAV."""
-    return build_policy(spec, PolicySpec(get_preset(preset or "uavmesh"), window=window))
+    return build_policy(name, PolicySpec(get_preset(preset or "uavmesh"), window=window))
 
 
 @functools.lru_cache(maxsize=16)
