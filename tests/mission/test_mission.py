@@ -104,6 +104,8 @@ def test_the_measurements_remove_entropy(sac: tuple[Mission, MissionResult]) -> 
     for _ in range(picture.steps):
         decayed.decay()
     assert picture.belief.entropy() < decayed.entropy()
+    gain = (decayed.entropy() - picture.belief.entropy()) / picture.initial_entropy
+    assert result.information_gain == pytest.approx(gain) and gain > 0.005
     assert result.wind_rmse is not None and result.wind_rmse < 0.2
     history = mission.live.loop.history
     assert history[-1].entropy_measured > history[len(history) // 2].entropy_measured > 0
@@ -131,6 +133,8 @@ def test_the_report_and_the_files(sac: tuple[Mission, MissionResult]) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["uavs"] == 2 and summary["policy"] == "sac" and summary["duration"] == 60
     assert summary["entropy_removed"] == pytest.approx(result.entropy_removed)
+    assert summary["information_gain"] == pytest.approx(result.information_gain)
+    assert "information gain" in report and summary["speed_achieved"] > 0
     assert summary["plans"]["sent"] >= summary["plans"]["applied"] > 0
     assert set(summary["per_uav"]) == set(UAVS)
     for key in ("wall_s", "wind_rmse", "entropy_measured"):

@@ -102,3 +102,27 @@ def test_the_wind_estimate_fits_the_received_winds() -> None:
     assert est.shape == (2, *PRESET.shape) and p.estimate_points == 40
     assert est[:, 40, 25] == pytest.approx([0.3, -0.2], abs=0.02)
     assert abs(est[0, 40, 0]) < 0.3  # far from the track it falls back towards 0
+
+
+def test_information_gain_is_zero_without_measurements_though_the_map_decays() -> None:
+    p = picture()
+    p.update(GPS0 + 10.0)
+    assert p.entropy_removed() < 0 and p.information_gain() == 0.0
+
+
+def test_information_gain_is_what_measured_beats_unmeasured_by() -> None:
+    from uavmesh.plan.belief import BeliefMap
+
+    p = picture()
+    for k in range(20):
+        t = GPS0 + k * 0.5
+        p.add_row(fix(t, 10.0 + 2.0 * k, 25.0))
+        p.add_row(row(WIND_TYPE, t, u=0.3, v=-0.2, w=0.0, airspeed=20.0))
+    p.update(GPS0 + 30.0)
+    assert p.counters.winds > 0
+    unmeasured = BeliefMap.from_preset(PRESET, np.full(PRESET.shape, 0.6))
+    for _ in range(p.steps):
+        unmeasured.decay()
+    expected = (unmeasured.entropy() - p.belief.entropy()) / p.initial_entropy
+    assert expected > 0 and p.information_gain() == pytest.approx(expected)
+    assert p.information_gain() > p.entropy_removed()  # net of decay is the harsher number

@@ -122,7 +122,7 @@ def run_mission_command(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     result = run_mission(config)
     rmse = "-" if result.wind_rmse is None else f"{result.wind_rmse:.3f} cells/s"
-    print(f"entropy removed {100 * result.entropy_removed:.1f} %  wind RMSE {rmse}  "
+    print(f"information gain {100 * result.information_gain:.1f} %  wind RMSE {rmse}  "
           f"wall {result.wall_s:.1f} s  rounds {result.rounds}")
     print(f"report: {result.files.get('report', out / 'report.md')}")
     if result.planner_error:

@@ -87,6 +87,7 @@ class HistoryPoint:
     entropy_measured: float
     wind_rmse: float
     measurements: int
+    information_gain: float = 0.0
 
 
 @dataclass
@@ -242,7 +243,8 @@ class PlannerLoop:
             rmse = wind_rmse(self.picture.estimate, self.truth_wind)
         p = self.picture
         self.history.append(HistoryPoint(self.mission_time(now), p.entropy_removed(),
-                                         p.entropy_measured(), rmse, len(p.winds)))
+                                         p.entropy_measured(), rmse, len(p.winds),
+                                         p.information_gain()))
 
     def pose_at(self, hostname: str,
                 gps: float) -> tuple[Pose | None, Pose | None, list[tuple[int, int]]]:

@@ -79,6 +79,8 @@ class GroundPicture:
         self.gps0 = gps0
         self.hold_s = hold_s
         self.belief = BeliefMap.from_preset(preset, prior)
+        self.unmeasured = BeliefMap.from_preset(preset, prior)
+        """The no-flight counterfactual: the prior, decayed as the belief is, never measured."""
         self.initial_entropy = self.belief.entropy()
         self.measured = 0.0
         """Entropy (nats) the applied measurements removed, before any decay."""
@@ -137,6 +139,7 @@ class GroundPicture:
         target = self.step_of(now)
         while self.steps < target:
             self.belief.decay()
+            self.unmeasured.decay()
             self.steps += 1
         return sum(self._locate(uav, now) for uav in self.uavs.values())
 
@@ -207,6 +210,15 @@ class GroundPicture:
         if self.initial_entropy <= 0:
             return 0.0
         return (self.initial_entropy - self.belief.entropy()) / self.initial_entropy
+
+    def information_gain(self) -> float:
+        """Fraction of the prior's entropy the received measurements removed, against the
+        same map left unmeasured for as long (the prior decayed to now). Measurements only
+        raise confidence and decay shrinks both maps alike, so it is >= 0 by construction."""
+        if self.initial_entropy <= 0:
+            return 0.0
+        gained = self.unmeasured.entropy() - self.belief.entropy()
+        return max(0.0, gained) / self.initial_entropy
 
     def entropy_measured(self) -> float:
         """Fraction of the prior's entropy the received measurements removed, decay aside

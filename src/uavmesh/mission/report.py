@@ -172,11 +172,14 @@ def plot_progress(history: Sequence[HistoryPoint], path: Path) -> Path:
     plt = _plt()
     t = np.array([p.t for p in history])
     removed = np.array([p.entropy_removed for p in history]) * 100.0
+    gain = np.array([p.information_gain for p in history]) * 100.0
     measured = np.array([p.entropy_measured for p in history]) * 100.0
     rmse = np.array([p.wind_rmse for p in history])
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     axes[0].plot(t, measured, "--", color="tab:olive", label="by the measurements (no decay)")
     axes[0].plot(t, removed, "-", color="tab:green", label="net of the decay")
+    axes[0].plot(t, gain, "-", color="tab:red", lw=2,
+                 label="information gain (against the map left unmeasured)")
     axes[0].axhline(0.0, color="grey", lw=0.8)
     axes[0].set_ylabel("entropy removed (%)")
     axes[0].legend(loc="best", fontsize="small")
@@ -258,9 +261,10 @@ def _headline(result: MissionResult) -> list[str]:
         " south of the map)",
         f"- mission time flown: {result.mission_s:.1f} s in {result.wall_s:.1f} s of wall time"
         + (" (interrupted)" if result.interrupted else ""),
-        f"- **entropy removed: {100 * result.entropy_removed:.1f} %** of the prior map's, net"
-        f" of the belief's decay ({100 * result.entropy_measured:.1f} % by the received"
-        " measurements alone)",
+        f"- **information gain: {100 * result.information_gain:.1f} %** of the prior map's"
+        " entropy removed by the received measurements, against the same map left unmeasured"
+        f" (entropy removed net of the decay: {100 * result.entropy_removed:.1f} %; by the"
+        f" measurements alone: {100 * result.entropy_measured:.1f} %)",
         f"- **wind RMSE: {rmse}** (GP estimate from {result.wind_measurements} received winds"
         " against the true field)",
         f"- planning rounds: {result.rounds} ({result.late_rounds} started late: the planner"

@@ -66,6 +66,7 @@ class MissionResult:
     """Net fraction of the prior's entropy removed by the end (decay included)."""
     entropy_measured: float
     """Fraction the received measurements removed (the sum of their gains, decay aside)."""
+    information_gain: float
     wind_rmse: float | None
     wind_measurements: int
     rounds: int
@@ -96,6 +97,7 @@ class MissionResult:
             "speed_achieved": _finite(self.speed_achieved), "pace_slowdowns": self.pace_slowdowns,
             "relay": c.relay, "wall_s": self.wall_s, "entropy_removed": self.entropy_removed,
             "entropy_measured": self.entropy_measured,
+            "information_gain": self.information_gain,
             "wind_rmse": _finite(self.wind_rmse), "wind_measurements": self.wind_measurements,
             "rounds": self.rounds, "late_rounds": self.late_rounds,
             "plans": {"sent": sent, "applied": sum(received) if received else None},

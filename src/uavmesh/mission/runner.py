@@ -270,6 +270,7 @@ class Mission:
             config=self.config, out_dir=self.config.out_dir, wall_s=wall,
             mission_s=end - live.gps0, entropy_removed=picture.entropy_removed(),
             entropy_measured=picture.entropy_measured(),
+            information_gain=picture.information_gain(),
             wind_rmse=rmse, wind_measurements=len(picture.winds),
             rounds=live.loop.stats.rounds, late_rounds=live.loop.stats.late_rounds,
             uavs=self._uav_summaries(live, end, links), plume=_plume_summary(plume, world),
@@ -344,6 +345,7 @@ class Mission:
             wall_s=time.monotonic() - live.wall0, policy=self.config.policy, rounds=rounds,
             speed=live.clock.rate,
             entropy_removed=None if point is None else point.entropy_removed,
+            information_gain=None if point is None else point.information_gain,
             wind_rmse=None if point is None else point.wind_rmse, fleet=lines,
         )
 

@@ -50,6 +50,7 @@ class ViewState:
     wind_rmse: float | None
     fleet: Sequence[FleetLine]
     speed: float | None = None
+    information_gain: float | None = None
     """The clock's rate now (the mission slows it when the machine falls behind)."""
 
 
@@ -65,11 +66,11 @@ def progress_line(s: ViewState) -> str:
     pct = 100.0 * min(1.0, s.t / s.duration) if s.duration else 100.0
     packets = sum(f.packets for f in s.fleet)
     drops = sum(f.drops for f in s.fleet)
-    removed = "-" if s.entropy_removed is None else f"{100 * s.entropy_removed:.1f}%"
+    gain = "-" if s.information_gain is None else f"{100 * s.information_gain:.1f}%"
     return (f"t {s.t:6.1f}/{s.duration:.0f} s ({pct:3.0f}%)  wall {s.wall_s:5.1f} s  "
             f"x{_num(s.speed, '.1f')}  "
             f"{s.policy} round {s.rounds}  rows {packets}  drops {drops}  "
-            f"entropy removed {removed}  wind RMSE {_num(s.wind_rmse, '.3f')}")
+            f"information gain {gain}  wind RMSE {_num(s.wind_rmse, '.3f')}")
 
 
 def table_lines(s: ViewState) -> list[str]:
