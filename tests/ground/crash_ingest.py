@@ -10,10 +10,11 @@ from __future__ import annotations
 import struct
 import sys
 
+from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.ground import Commit, open_store
 from uavmesh.ground.replay import make_ingestor
-from uavmesh.link import DataFrame, HostnameFrame, ManualClock, SpecFrame
+from uavmesh.link import DataFrame, HostnameFrame, SpecFrame
 from uavmesh.msgs import load_store
 
 UAV = 0x0013A20040000001
@@ -36,9 +37,9 @@ def main(url: str) -> None:
         i = 0
         while True:
             gps = 1000 + i / 100
-            clock.now = gps + 0.05
+            clock.set(gps + 0.05)
             payload = struct.pack("<Hfff", 1, float(i), 20.0, 50.0)
-            ingestor.receive(UAV, DataFrame(4, i % 256, gps, payload).encode(), clock.now)
+            ingestor.receive(UAV, DataFrame(4, i % 256, gps, payload).encode(), clock.now())
             i += 1
 
 

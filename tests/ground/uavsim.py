@@ -7,6 +7,7 @@ import threading
 import time
 from typing import Any
 
+from uavmesh.clock import SystemClock
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.ground_session import GroundSession
@@ -27,9 +28,9 @@ class SimUav:
         self.ground = ground
         self.typestore = typestore
         address = int(transport.address)
-        self.session = UavSession(hostname, time.time, max_payload=transport.max_payload,
+        self.session = UavSession(hostname, SystemClock(), max_payload=transport.max_payload,
                                   address=address, peer=ground, backoff=FAST)
-        self.downlink = GroundSession(typestore, time.time, max_payload=transport.max_payload,
+        self.downlink = GroundSession(typestore, SystemClock(), max_payload=transport.max_payload,
                                       address=address)
         self.endpoint = LinkEndpoint(self.downlink)
         self.endpoint.add_sender(ground, self.session)

@@ -15,12 +15,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from uavmesh.clock import ManualClock
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.link import (
     DataFrame,
     GroundSession,
     LinkEndpoint,
-    ManualClock,
     Sample,
     Signer,
     UavSession,
@@ -195,13 +195,13 @@ class LinkSim:
     def restart_uav(self) -> None:
         """The UAV reboots: new sessions, seq from 0."""
         self.uav_node, self.uav = self._uav_node()
-        self._next_sample = {s.topic: self.clock.now for s in self.sensors}
+        self._next_sample = {s.topic: self.clock.now() for s in self.sensors}
 
     # -- stepping ----------------------------------------------------------------------
 
     def run(self, until: float, dt: float = 0.01,
             on_step: Callable[[LinkSim], None] | None = None) -> None:
-        while self.clock.now < until - 1e-9:
+        while self.clock.now() < until - 1e-9:
             self.clock.advance(dt)
             self.step()
             if on_step is not None:
@@ -210,13 +210,13 @@ class LinkSim:
     def drain(self, dt: float = 0.01, limit: float = 30.0) -> None:
         """Stop generating data and run until nothing is in flight."""
         self.generating = False
-        end = self.clock.now + limit
-        while self.channel.in_flight and self.clock.now < end:
+        end = self.clock.now() + limit
+        while self.channel.in_flight and self.clock.now() < end:
             self.clock.advance(dt)
             self.step()
 
     def step(self) -> None:
-        now = self.clock.now
+        now = self.clock.now()
         for packet in self.channel.due(now):
             node = self.ground_node if packet.dst == GROUND else self.uav_node
             result = node.receive(packet.src, packet.payload)

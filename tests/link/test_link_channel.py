@@ -73,12 +73,12 @@ def test_ground_restart_mid_stream_recovers_by_itself(store: Any) -> None:
     assert sim.uav.all_acked
     before = len(sim.uplink_samples)
     sim.restart_ground()
-    restarted = sim.clock.now
+    restarted = sim.clock.now()
     first: dict[str, float] = {}
 
     def watch(s: LinkSim) -> None:
         for sample in s.uplink_samples[before:]:
-            first.setdefault(sample.topic, s.clock.now)
+            first.setdefault(sample.topic, s.clock.now())
 
     sim.run(60.0, on_step=watch)
     assert set(first) == {"pth", "wind", "gas"}
@@ -136,7 +136,7 @@ def test_signed_mode_rejects_forged_tampered_replayed_accepts_genuine(store: Any
     injected = {"forged": 0, "tampered": 0, "replayed": 0, "to_uav": 0}
 
     def attack(s: LinkSim) -> None:
-        now = s.clock.now
+        now = s.clock.now()
         roll = attacker.random()
         if roll < 0.02:  # forged with a wrong key, claiming the UAV's address
             frame = DataFrame(4, attacker.randrange(256), 1.4e9 + now, bytes(14))

@@ -6,13 +6,13 @@ from typing import Any
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
     GroundSession,
     HostnameFrame,
     LinkEndpoint,
-    ManualClock,
     Outcome,
     SessionError,
     Signer,

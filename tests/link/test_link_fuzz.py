@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.link.link_strategies import mutated
+from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     SENDER_FRAMES,
@@ -27,7 +28,6 @@ from uavmesh.link import (
     GroundSession,
     HostnameFrame,
     LinkEndpoint,
-    ManualClock,
     Outcome,
     Signer,
     SpecFrame,

@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
@@ -16,7 +17,6 @@ from uavmesh.link import (
     DataFrame,
     GroundSession,
     HostnameFrame,
-    ManualClock,
     Outcome,
     Reason,
     Signer,

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
@@ -15,7 +16,6 @@ from uavmesh.link import (
     DataFrame,
     FrameError,
     HostnameFrame,
-    ManualClock,
     SessionError,
     Signer,
     SpecFrame,
@@ -83,11 +83,11 @@ def test_spec_backoff_doubles_to_cap_with_jitter_never_per_sample(store: Any) ->
     uav = session(store, clock, "pth")
     times = []
     payload = bytes(uav.layout(4).size)
-    while clock.now < 60:
+    while clock.now() < 60:
         for raw in uav.poll():
             if isinstance(decode(raw), SpecFrame):
-                times.append(clock.now)
-        assert uav.data(4, clock.now, payload) is None  # 20 samples a second, all gated
+                times.append(clock.now())
+        assert uav.data(4, clock.now(), payload) is None  # 20 samples a second, all gated
         clock.advance(0.05)
     gaps = [b - a for a, b in itertools.pairwise(times)]
     nominal = [0.5, 1, 2, 4, 8, 8, 8, 8]
@@ -113,9 +113,9 @@ def test_same_seed_same_schedule(store: Any) -> None:
         clock = ManualClock()
         uav = session(store, clock, "pth", seed=seed)
         out = []
-        while clock.now < 30:
+        while clock.now() < 30:
             if uav.poll():
-                out.append(round(clock.now, 2))
+                out.append(round(clock.now(), 2))
             clock.advance(0.01)
         return out
 
@@ -234,7 +234,7 @@ def test_unacked_spec_warns_once(store: Any, caplog: pytest.LogCaptureFixture) -
     clock = ManualClock()
     uav = session(store, clock, "pth")
     with caplog.at_level(logging.WARNING, logger="uavmesh.link.uav_session"):
-        while clock.now < 120:
+        while clock.now() < 120:
             uav.poll()
             clock.advance(0.1)
     assert caplog.text.count("still unacknowledged") == 1

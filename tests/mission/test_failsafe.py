@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
-from uavmesh.uav.clock import ManualClock
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.simflight import Plan, SimFlight
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.errors import UavmeshError
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
@@ -18,7 +19,6 @@ from uavmesh.mission.world import build_world
 from uavmesh.msgs import load_store
 from uavmesh.plan.presets import get_preset
 from uavmesh.timescale import gps_to_unix
-from uavmesh.uav.clock import ManualClock
 from uavmesh.uav.config import DEFAULT_ORIGIN
 from uavmesh.uav.simflight import ROLL_PLAN_TYPE
 from uavmesh.world.sensors import GeoOrigin

@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from uavmesh.clock import ManualClock
 from uavmesh.radio.frames import (
     ESCAPED_BYTES,
     START,
@@ -97,10 +98,10 @@ def test_impossible_length_is_garbage() -> None:
 
 
 def test_idle_partial_frame_is_dropped() -> None:
-    now = [0.0]
-    parser = FrameParser(1, idle_timeout=0.5, clock=lambda: now[0])
+    clock = ManualClock(0.0)
+    parser = FrameParser(1, idle_timeout=0.5, clock=clock)
     assert parser.feed(b"\x7e\x00\x20\x10") == []
-    now[0] = 2.0
+    clock.set(2.0)
     assert parser.feed(encode_frame(b"\x08\x01NP")) == [b"\x08\x01NP"]
     assert parser.stats.aborted == 1
 

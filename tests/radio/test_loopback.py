@@ -6,6 +6,7 @@ import threading
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.radio import (
     BROADCAST,
     Address,
@@ -21,7 +22,7 @@ from uavmesh.radio import (
 
 @pytest.fixture
 def net():
-    network = LoopbackNetwork(max_payload=64, clock=lambda: 123.0)
+    network = LoopbackNetwork(max_payload=64, clock=ManualClock(123.0))
     yield network
     network.close()
 

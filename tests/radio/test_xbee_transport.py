@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.radio import (
     Address,
     AtCommandError,
@@ -51,7 +52,7 @@ def test_unicast_broadcast_and_clock(harness: Harness) -> None:
     g, u, v = (
         mesh.add_node(n, p) for n, p in [("ground", (0, 0)), ("uav1", (900, 0)), ("uav2", (0, 900))]
     )
-    ground = transport(harness, g.port, clock=lambda: 42.5)
+    ground = transport(harness, g.port, clock=ManualClock(42.5))
     uav1, uav2 = transport(harness, u.port), transport(harness, v.port)
     got, got2 = inbox(ground), inbox(uav2)
     assert uav1.send(g.address, b"\x7e\x7d\x11\x13 data") is DeliveryStatus.SUCCESS

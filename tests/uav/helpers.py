@@ -11,6 +11,7 @@ from typing import Any
 
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import MonotonicClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import GroundSession, LinkEndpoint, Sample, UavSession
 
@@ -38,7 +39,7 @@ class GroundReceiver:
         address = int(transport.address)
         self.session = GroundSession(
             store,
-            time.monotonic,
+            MonotonicClock(),
             max_payload=transport.max_payload,
             signer=signer,
             address=address,
@@ -97,7 +98,7 @@ class GroundReceiver:
             if sender is None:
                 sender = UavSession(
                     "ground",
-                    time.monotonic,
+                    MonotonicClock(),
                     max_payload=self.transport.max_payload,
                     signer=self.signer,
                     address=int(self.transport.address),

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock
 from uavmesh.radio import Address, LoopbackNetwork
-from uavmesh.uav import ManualClock, UavNode, parse_config
+from uavmesh.uav import UavNode, parse_config
 from uavmesh.uav.bus import BusMessage, PublisherInfo
 from uavmesh.uav.dds import DdsBus, IdlTypes
 from uavmesh.uav.names import dds_topic, dds_type_name, topic_from_dds, type_from_dds

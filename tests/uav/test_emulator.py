@@ -10,9 +10,10 @@ from typing import Any
 import pytest
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ScaledClock
 from uavmesh.radio import XBeeTransport
 from uavmesh.radio.emulator import EmulatorConfig, MeshEmulator
-from uavmesh.uav import ScaledClock, UavNode, gps_to_unix, parse_config
+from uavmesh.uav import UavNode, gps_to_unix, parse_config
 
 from .helpers import GroundReceiver, node_config
 

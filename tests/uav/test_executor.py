@@ -2,9 +2,8 @@ import itertools
 import threading
 import time
 
-import pytest
-
-from uavmesh.uav import Executor, ManualClock, ScaledClock, SystemClock
+from uavmesh.clock import ManualClock, ScaledClock
+from uavmesh.uav import Executor
 
 
 def test_timers_fire_in_due_order_on_a_manual_clock() -> None:
@@ -115,13 +114,3 @@ def test_threaded_executor_on_a_scaled_clock() -> None:
         executor.stop()
     assert all(b > a for a, b in itertools.pairwise(ticks))
 
-
-def test_clock_validation() -> None:
-    with pytest.raises(ValueError):
-        ScaledClock(rate=0)
-    clock = ManualClock(5.0)
-    with pytest.raises(ValueError):
-        clock.set(4.0)
-    with pytest.raises(ValueError):
-        clock.advance(-1)
-    assert abs(SystemClock().now() - time.time()) < 1.0

@@ -7,7 +7,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys.store import Typestore
 
-from uavmesh.uav import FlightLog, InProcessBus, ManualClock
+from uavmesh.clock import ManualClock
+from uavmesh.uav import FlightLog, InProcessBus
 from uavmesh.uav.flightlog import open_exclusive, utc_name
 from uavmesh.uav.messages import time_msg
 from uavmesh.uav.sensor import Publisher

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock
 from uavmesh.uav import (
     BusError,
     InProcessBus,
-    ManualClock,
     PublishError,
     Sensor,
     StrictSensorConfig,

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock
 from uavmesh.plan.aircraft import Aircraft
-from uavmesh.uav import ManualClock, UavNode, parse_config, step_nodes, unix_to_gps
+from uavmesh.uav import UavNode, parse_config, step_nodes, unix_to_gps
 from uavmesh.uav.bus import BusMessage
 from uavmesh.uav.config import SimConfig
 from uavmesh.uav.messages import new_message, time_msg

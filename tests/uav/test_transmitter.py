@@ -15,6 +15,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock, ScaledClock
 from uavmesh.link import generate_key, load_signer
 from uavmesh.radio import (
     Address,
@@ -23,7 +24,7 @@ from uavmesh.radio import (
     LoopbackTransport,
     RadioUnavailableError,
 )
-from uavmesh.uav import ManualClock, ScaledClock, UavNode, gps_to_unix, parse_config, step_nodes
+from uavmesh.uav import UavNode, gps_to_unix, parse_config, step_nodes
 from uavmesh.uav.messages import new_message
 
 from .helpers import GROUND_ADDRESS, GroundReceiver, node_config

@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uavmesh.clock import Clock, ManualClock
 from uavmesh.ground.capture import CapturedFrame, CaptureReader
 from uavmesh.ground.ingest import Ingestor
 from uavmesh.ground.store import Store
 from uavmesh.ground.writer import MAX_DELAY_S, MAX_ROWS, BatchWriter, Commit
-from uavmesh.link.clock import ManualClock
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.ground_session import GroundSession
 from uavmesh.link.signing import Signer
@@ -48,7 +48,7 @@ class ReplayResult:
 
 
 def make_ingestor(
-    store: Store, typestore: Any, clock: Callable[[], float], *, signer: Signer | None = None,
+    store: Store, typestore: Any, clock: Clock, *, signer: Signer | None = None,
     address: int | None = None, max_payload: int = 256, max_rows: int = MAX_ROWS,
     max_delay: float = MAX_DELAY_S, on_commit: Callable[[Commit], None] | None = None,
 ) -> Ingestor:
@@ -63,8 +63,8 @@ def replay_frames(frames: Iterable[CapturedFrame], ingestor: Ingestor, clock: Ma
                   result: ReplayResult) -> None:
     """Feed ``frames`` through ``ingestor`` with ``clock`` following their receive times."""
     for item in frames:
-        if item.t > clock.now:
-            clock.now = item.t
+        if item.t > clock.now():
+            clock.set(item.t)
         outcome = ingestor.receive(item.src, item.frame, item.t)
         result.frames += 1
         result.samples += outcome.sample is not None

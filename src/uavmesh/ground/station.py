@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from uavmesh.clock import Clock, SystemClock
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground.capture import CaptureWriter
 from uavmesh.ground.errors import StationError
@@ -80,15 +81,15 @@ def _identity(t: float) -> float:
 class GroundStation:
     """Receive, store and answer every UAV on ``transport``; send them downlink messages.
 
-    ``clock`` is the clock of the transport's ``rx_time`` (``time.time`` for the radio
-    layer's transports); ``to_gps`` converts its readings to GPS time (identity when the
-    clocks already agree). The station neither opens nor closes ``transport`` and ``store``.
+    ``clock`` is the clock of the transport's ``rx_time`` (by default the system clock, as for
+    the radio layer's transports); ``to_gps`` converts its readings to GPS time (identity when
+    the clocks already agree). The station neither opens nor closes ``transport`` and ``store``.
     """
 
     def __init__(
         self, transport: Transport, store: Store, typestore: Any, *,
         signer: Signer | None = None, capture: Path | str | None = None,
-        clock: Callable[[], float] = time.time, to_gps: Callable[[float], float] = _identity,
+        clock: Clock | None = None, to_gps: Callable[[float], float] = _identity,
         hostname: str = GROUND_HOSTNAME, max_rows: int = MAX_ROWS,
         max_delay: float = MAX_DELAY_S, queue_size: int = QUEUE_SIZE,
         on_commit: Callable[[Commit], None] | None = None,
@@ -98,12 +99,12 @@ class GroundStation:
         self.typestore = typestore
         self.signer = signer
         self.hostname = hostname
-        self._clock = clock
+        self._clock = clock if clock is not None else SystemClock()
         self._to_gps = to_gps
         self.max_payload = transport.max_payload
         self.address = int(transport.address)
-        session = GroundSession(typestore, clock, max_payload=self.max_payload, signer=signer,
-                                address=self.address)
+        session = GroundSession(typestore, self._clock, max_payload=self.max_payload,
+                                signer=signer, address=self.address)
         self.endpoint = LinkEndpoint(session, signer=signer)
         self.session = session
         writer = BatchWriter(store, max_rows=max_rows, max_delay=max_delay, live=True,
@@ -193,7 +194,7 @@ class GroundStation:
                 waits.append(batch_due)
             resend_due = self.endpoint.next_due()
             if resend_due is not None:
-                waits.append(resend_due - self._clock())
+                waits.append(resend_due - self._clock.now())
         return max(0.0, min(waits))
 
     def _ingest(self, source: int, raw: bytes, rx_time: float) -> None:
@@ -275,7 +276,7 @@ class GroundStation:
         if layout.has_header:
             stamp = msg.header.stamp
             return float(stamp.sec) + float(stamp.nanosec) * 1e-9
-        return self._to_gps(self._clock())
+        return self._to_gps(self._clock.now())
 
     def _send_due(self) -> None:
         for dest, frame in self.endpoint.poll():

@@ -6,10 +6,9 @@
 - :class:`GroundSession`: the receiver role (registrations, acks, counters, samples).
 - :class:`LinkEndpoint`: one node running both roles (uplink and downlink).
 
-Sessions are pure state machines on an injected :class:`Clock`; they do no I/O.
+Sessions are pure state machines on an injected :class:`~uavmesh.clock.Clock`; they do no I/O.
 """
 
-from uavmesh.link.clock import Clock, ManualClock
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.errors import FrameError, LinkError, SessionError, SigningError
 from uavmesh.link.frames import (
@@ -57,7 +56,6 @@ __all__ = [
     "AckFrame",
     "Backoff",
     "BadFrame",
-    "Clock",
     "CodeStats",
     "DataFrame",
     "Frame",
@@ -66,7 +64,6 @@ __all__ = [
     "HostnameFrame",
     "LinkEndpoint",
     "LinkError",
-    "ManualClock",
     "Outcome",
     "Reason",
     "Received",

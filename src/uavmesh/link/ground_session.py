@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
+from uavmesh.clock import Clock
 from uavmesh.codec import SIGNATURE_SIZE, Layout, compile_layout
 from uavmesh.errors import UavmeshError
-from uavmesh.link.clock import Clock
 from uavmesh.link.errors import SessionError
 from uavmesh.link.frames import (
     AckFrame,
@@ -258,7 +258,7 @@ class GroundSession:
         if isinstance(frame, BadFrame):
             return self._bad(entry, None, frame)
         if isinstance(frame, DataFrame):
-            return self._on_data(entry, frame, self._clock() if rx_time is None else rx_time)
+            return self._on_data(entry, frame, self._clock.now() if rx_time is None else rx_time)
         if isinstance(frame, SpecFrame):
             return self._on_spec(entry, frame)
         if isinstance(frame, HostnameFrame):
@@ -296,7 +296,7 @@ class GroundSession:
             reply = self._reply_once(source.address, UnknownSensorFrame(frame.code))
             return Received(frame, Outcome.UNKNOWN_CODE, replies=reply)
         code.frames += 1
-        code.last_rx = self._clock()
+        code.last_rx = self._clock.now()
         reg = code.registration
         if len(frame.payload) != reg.layout.size:
             bad = BadFrame(Reason.BAD_LENGTH, f"code {frame.code} ({reg.topic}): payload of"
@@ -328,7 +328,7 @@ class GroundSession:
     ) -> tuple[bytes, ...]:
         """``frame`` unless the same one went to ``address`` less than ``reply_interval`` ago
         (a burst of in-flight data frames gets one answer)."""
-        now = self._clock()
+        now = self._clock.now()
         key = (address, frame.code if isinstance(frame, UnknownSensorFrame) else -1)
         if now - self._last_reply.get(key, float("-inf")) < self.reply_interval:
             return ()
@@ -364,7 +364,7 @@ class GroundSession:
     def _maybe_restarted(self, source: _Source) -> None:
         """A known hostname again: if its codes have been silent, the sender likely restarted
         (its seq starts over), so each code's count re-bases instead of counting a gap."""
-        now = self._clock()
+        now = self._clock.now()
         for code in source.codes.values():
             if now - code.last_rx >= self.restart_silence:
                 code.tracker.expect_restart()

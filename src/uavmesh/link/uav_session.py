@@ -29,8 +29,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from uavmesh.clock import Clock
 from uavmesh.codec import HEADER_SIZE, SIGNATURE_SIZE, Layout
-from uavmesh.link.clock import Clock
 from uavmesh.link.errors import SessionError
 from uavmesh.link.frames import (
     SENSOR_CODES,
@@ -271,7 +271,7 @@ class UavSession:
 
     def poll(self) -> list[bytes]:
         """Frames due now: the hostname (while unconfirmed), then unacknowledged specs."""
-        now = self._clock()
+        now = self._clock.now()
         out: list[bytes] = []
         if self._hostname_pending() and self._host_retry.due <= now:
             self._host_retry.fire(now, self.backoff, self._rng)
@@ -338,7 +338,7 @@ class UavSession:
                       format_address(source))
             return []
         self._received[frame.kind] += 1
-        now = self._clock()
+        now = self._clock.now()
         if isinstance(frame, BadFrame):
             self._bad[frame.reason] += 1
             log.debug("%s: bad frame from %s: %s", self.hostname, format_address(source), frame)

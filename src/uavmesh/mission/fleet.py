@@ -4,7 +4,7 @@ The mesh has the ground station's module, an optional relay half-way between it 
 and one module per aircraft, each on a pseudo-terminal driven by the real digi-xbee driver
 (:class:`~uavmesh.radio.XBeeTransport`). Each aircraft runs the ``uavmesh uav`` runtime
 (:class:`~uavmesh.uav.UavNode`) in this process on the mission's shared
-:class:`~uavmesh.uav.ScaledClock`, with simulated GPS, wind, PTH and gas sensors reading the
+:class:`~uavmesh.clock.ScaledClock`, with simulated GPS, wind, PTH and gas sensors reading the
 mission's atmosphere (stamped at their position's time);
 its flight flies the plans that arrive over the mesh and, without one, the geofenced loiter
 of :mod:`uavmesh.mission.failsafe`. :meth:`EmulatedFleet.follow` moves

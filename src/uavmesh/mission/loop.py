@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmesh.clock import Clock
 from uavmesh.errors import UavmeshError
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
@@ -53,11 +54,6 @@ class Sender(Protocol):
     """What the loop sends through (:class:`~uavmesh.ground.GroundStation`)."""
 
     def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool: ...
-
-
-class SimClock(Protocol):
-    def now(self) -> float: ...
-    def sleep_until(self, deadline: float, wake: threading.Event) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -101,7 +97,7 @@ class PlannerLoop:
     """Runs the rounds on its own thread (:meth:`start`), or one at a time (:meth:`run_round`)."""
 
     def __init__(self, config: MissionConfig, picture: GroundPicture, planner: RoundPlanner,
-                 sender: Sender, typestore: Any, clock: SimClock, *,
+                 sender: Sender, typestore: Any, clock: Clock, *,
                  truth_wind: FloatArray | None = None,
                  latency: Callable[[], float] | None = None) -> None:
         self.config = config

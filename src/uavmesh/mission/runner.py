@@ -3,7 +3,7 @@
 :func:`run_mission` (or :class:`Mission`) runs, in this process:
 
 1. the mesh emulator and one ``uavmesh uav`` node per aircraft (:mod:`.fleet`), all on one
-   :class:`~uavmesh.uav.ScaledClock` running ``speed`` times faster than real time;
+   :class:`~uavmesh.clock.ScaledClock` running ``speed`` times faster than real time;
 2. the ground station (:class:`~uavmesh.ground.GroundStation`) on the ground's emulated XBee,
    storing every sample in the store (``<out>/mission.sqlite`` by default);
 3. the planner (:mod:`.loop`), fed by the store's live feed only: it builds its belief map
@@ -31,6 +31,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from uavmesh.clock import ScaledClock
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionConfigError, MissionError
 from uavmesh.mission.failsafe import SafeLoiter
@@ -59,16 +60,6 @@ SILENT_S = 5.0
 """An aircraft not heard from for this long (simulated) shows as silent."""
 
 
-class _ClockRef:
-    """The mission clock for parts built before it starts (the ground radio's rx times)."""
-
-    def __init__(self) -> None:
-        self.clock: Any = None
-
-    def now(self) -> float:
-        return float(self.clock.now()) if self.clock is not None else time.time()
-
-
 @contextmanager
 def _single_threaded_blas() -> Iterator[None]:
     from threadpoolctl import threadpool_limits
@@ -87,7 +78,7 @@ class _Live:
     loop: PlannerLoop
     monitor: LinkMonitor
     picture: GroundPicture
-    clock: Any
+    clock: ScaledClock
     gps0: float
     wall0: float
     subscriptions: list[Any] = field(default_factory=list)
@@ -140,14 +131,14 @@ class Mission:
         from uavmesh.radio import XBeeTransport
 
         fleet.open_radios()
-        ref = _ClockRef()
+        clock = ScaledClock(self.config.speed)  # restarted when the mission starts
         try:
-            ground_radio = XBeeTransport(fleet.ground_port, BAUD, clock=ref.now)
+            ground_radio = XBeeTransport(fleet.ground_port, BAUD, clock=clock)
         except Exception as exc:
             raise MissionError(f"cannot open the ground station's emulated radio: {exc}") from exc
         stack.callback(ground_radio.close)
         store = stack.enter_context(open_store(self.config.db))
-        live = self._start(fleet, world, typestore, planner, store, ground_radio, ref)
+        live = self._start(fleet, world, typestore, planner, store, ground_radio, clock)
         interrupted = False
         try:
             self._fly(live)
@@ -161,16 +152,14 @@ class Mission:
     # -- start, fly, stop ------------------------------------------------------------------------
 
     def _start(self, fleet: EmulatedFleet, world: MissionWorld, typestore: Any,
-               planner: RoundPlanner, store: Any, radio: Any, ref: _ClockRef) -> _Live:
+               planner: RoundPlanner, store: Any, radio: Any, clock: ScaledClock) -> _Live:
         from uavmesh.ground import GroundStation
-        from uavmesh.uav import ScaledClock
 
         c = self.config
-        clock = ScaledClock(c.speed)
-        ref.clock = clock
+        clock.restart()
         gps0 = unix_to_gps(clock.now())
         fleet.build_nodes(clock)
-        station = GroundStation(radio, store, typestore, clock=clock.now, to_gps=unix_to_gps)
+        station = GroundStation(radio, store, typestore, clock=clock, to_gps=unix_to_gps)
         frame = GeoFrame(GeoOrigin(*c.origin))
         picture = GroundPicture(world.preset, world.prior, frame, c.hostnames, gps0)
         monitor = LinkMonitor(c.hostnames)

@@ -11,9 +11,9 @@ This module only moves frame data; it knows nothing about what the frames mean.
 from __future__ import annotations
 
 import logging
-import time
-from collections.abc import Callable
 from dataclasses import dataclass
+
+from uavmesh.clock import Clock, MonotonicClock
 
 __all__ = [
     "API_ESCAPED",
@@ -103,13 +103,13 @@ class FrameParser:
         *,
         max_length: int = DEFAULT_MAX_LENGTH,
         idle_timeout: float | None = 0.5,
-        clock: Callable[[], float] = time.monotonic,
+        clock: Clock | None = None,
     ) -> None:
         self.api_mode = api_mode
         self.max_length = max_length
         self.idle_timeout = idle_timeout
         self.stats = ParserStats()
-        self._clock = clock
+        self._clock = clock if clock is not None else MonotonicClock()
         self._buf = bytearray()  # raw bytes (still escaped in mode 2)
         self._last = 0.0
 
@@ -131,7 +131,7 @@ class FrameParser:
 
     def feed(self, data: bytes) -> list[bytes]:
         """Add ``data``; return the frame data of every frame completed by it."""
-        now = self._clock()
+        now = self._clock.now()
         if self._buf and self.idle_timeout is not None and now - self._last > self.idle_timeout:
             self.stats.aborted += 1
             self.reset()

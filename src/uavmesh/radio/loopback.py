@@ -17,9 +17,10 @@ import threading
 import time
 from concurrent.futures import Future
 
+from uavmesh.clock import Clock, SystemClock
 from uavmesh.radio.address import BROADCAST, Address
 from uavmesh.radio.errors import PayloadTooLargeError, TransportClosedError
-from uavmesh.radio.transport import Clock, DeliveryStatus, TransportBase
+from uavmesh.radio.transport import DeliveryStatus, TransportBase
 
 __all__ = ["LoopbackNetwork", "LoopbackTransport"]
 
@@ -36,7 +37,7 @@ class LoopbackNetwork:
         latency: float = 0.0,
         loss: float = 0.0,
         seed: int | None = None,
-        clock: Clock = time.time,
+        clock: Clock | None = None,
     ) -> None:
         if max_payload < 1:
             raise ValueError("max_payload must be >= 1")
@@ -47,7 +48,7 @@ class LoopbackNetwork:
         self.max_payload = max_payload
         self.latency = latency
         self.loss = loss
-        self.clock = clock
+        self.clock = clock if clock is not None else SystemClock()
         self._rng = random.Random(seed)
         self._lock = threading.Condition()
         self._members: dict[Address, LoopbackTransport] = {}
@@ -206,7 +207,7 @@ class LoopbackTransport(TransportBase):
     ) -> None:
         super().__init__()
         self._network = network
-        self._clock = clock or network.clock
+        self._clock = clock if clock is not None else network.clock
         self._closed = False
         self._address = network._attach(self, address, name)
 
@@ -247,7 +248,7 @@ class LoopbackTransport(TransportBase):
 
     def _deliver(self, source: Address, payload: bytes) -> None:
         if not self._closed:
-            self._dispatch(source, payload, self._clock())
+            self._dispatch(source, payload, self._clock.now())
 
     def close(self) -> None:
         if not self._closed:

@@ -16,7 +16,8 @@ Semantics shared by all implementations:
   (value or exception); payload-size and closed errors are raised immediately.
 * Receive callbacks are called as ``callback(source, payload, rx_time)`` — ``source`` an
   :class:`~uavmesh.radio.address.Address`, ``payload`` ``bytes``, ``rx_time`` a float from the
-  transport's clock (``time.time`` unless another was injected) — on a thread owned by the
+  transport's :class:`~uavmesh.clock.Clock` (a :class:`~uavmesh.clock.SystemClock`
+  unless another was injected) — on a thread owned by the
   transport that never waits for the send path, so a callback may itself call ``send``.
   Exceptions raised by callbacks are logged and swallowed.
 """
@@ -34,7 +35,6 @@ from typing import Protocol, Self, runtime_checkable
 from uavmesh.radio.address import Address
 
 __all__ = [
-    "Clock",
     "DeliveryStatus",
     "ReceiveCallback",
     "Transport",
@@ -44,7 +44,6 @@ __all__ = [
 _log = logging.getLogger(__name__)
 
 ReceiveCallback = Callable[[Address, bytes, float], None]
-Clock = Callable[[], float]
 
 
 class DeliveryStatus(enum.IntEnum):

@@ -31,6 +31,7 @@ from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from uavmesh.clock import Clock, SystemClock
 from uavmesh.radio.address import BROADCAST, Address
 from uavmesh.radio.errors import (
     AtCommandError,
@@ -40,7 +41,7 @@ from uavmesh.radio.errors import (
     RadioUnavailableError,
     TransportClosedError,
 )
-from uavmesh.radio.transport import Clock, DeliveryStatus, TransportBase
+from uavmesh.radio.transport import DeliveryStatus, TransportBase
 
 if TYPE_CHECKING:
     from digi.xbee.devices import DigiMeshDevice
@@ -105,7 +106,7 @@ class XBeeTransport(TransportBase):
         port: str,
         baud: int = 9600,
         *,
-        clock: Clock = time.time,
+        clock: Clock | None = None,
         status_timeout: float = 5.0,
         at_timeout: float = 2.0,
         write_timeout: float = 1.0,
@@ -126,7 +127,7 @@ class XBeeTransport(TransportBase):
         self.reconnect_min = reconnect_min
         self.reconnect_max = reconnect_max
         self.health_interval = health_interval
-        self._clock = clock
+        self._clock = clock if clock is not None else SystemClock()
         self._lock = threading.Lock()
         self._pending: dict[int, _Pending] = {}
         self._last_fid = 0
@@ -324,7 +325,7 @@ class XBeeTransport(TransportBase):
                 with contextlib.suppress(Exception):
                     pending.future.set_result(status)
         elif isinstance(packet, ReceivePacket | ExplicitRXIndicatorPacket):
-            rx_time = self._clock()
+            rx_time = self._clock.now()
             source = Address(bytes(packet.x64bit_source_addr.address))
             self._rx.put((source, bytes(packet.rf_data or b""), rx_time))
 

@@ -8,7 +8,6 @@ the simulation (:mod:`uavmesh.uav.simsensors`, :mod:`uavmesh.uav.simflight`).
 """
 
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus, PublisherInfo, Subscription
-from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.uav.codes import CodeTable
 from uavmesh.uav.config import (
     NodeConfig,
@@ -46,7 +45,6 @@ __all__ = [
     "Bus",
     "BusError",
     "BusMessage",
-    "Clock",
     "CodeTable",
     "CodeTableError",
     "Executor",
@@ -54,14 +52,12 @@ __all__ = [
     "FlightLogError",
     "GpsTime",
     "InProcessBus",
-    "ManualClock",
     "NewSensorError",
     "NoGpsFixError",
     "NodeConfig",
     "PublishError",
     "Publisher",
     "PublisherInfo",
-    "ScaledClock",
     "Sensor",
     "SensorConfig",
     "SensorContext",
@@ -71,7 +67,6 @@ __all__ = [
     "SimConfig",
     "StrictSensorConfig",
     "Subscription",
-    "SystemClock",
     "TimeReference",
     "Timer",
     "TopicNameError",

@@ -22,6 +22,7 @@ from typing import Any
 from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import Clock, SystemClock
 from uavmesh.uav.bus import (
     ORIGIN_DDS,
     BusMessage,
@@ -30,7 +31,6 @@ from uavmesh.uav.bus import (
     PublisherInfo,
     Subscription,
 )
-from uavmesh.uav.clock import Clock, SystemClock
 from uavmesh.uav.errors import BusError
 from uavmesh.uav.names import dds_topic, dds_type_name, topic_from_dds, type_from_dds
 

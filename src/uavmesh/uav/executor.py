@@ -1,8 +1,8 @@
-"""Timers that run on a :class:`~uavmesh.uav.clock.Clock`, and the executor that fires them.
+"""Timers that run on a :class:`~uavmesh.clock.Clock`, and the executor that fires them.
 
 An :class:`Executor` fires every timer of one node in due-time order, either on its own
 thread (:meth:`Executor.start`) or when asked (:meth:`Executor.run_due`) so that a simulation
-can step many nodes in lock-step on one :class:`~uavmesh.uav.clock.ManualClock`.
+can step many nodes in lock-step on one :class:`~uavmesh.clock.ManualClock`.
 Callbacks should return quickly: a driver that blocks on a device reads it in its own thread.
 """
 
@@ -15,7 +15,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from uavmesh.uav.clock import Clock
+from uavmesh.clock import Clock
 
 log = logging.getLogger(__name__)
 

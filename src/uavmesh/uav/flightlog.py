@@ -24,8 +24,8 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys.store import Typestore
 
 from uavmesh import __version__
+from uavmesh.clock import Clock, SystemClock
 from uavmesh.uav.bus import Bus, BusMessage, Subscription
-from uavmesh.uav.clock import Clock, SystemClock
 from uavmesh.uav.errors import FlightLogError
 from uavmesh.uav.messages import header_stamp
 from uavmesh.uav.names import ros_topic

@@ -9,8 +9,8 @@
     node.stop()
 
 A mission runs N nodes in one process on a shared clock: give each node the same
-:class:`~uavmesh.uav.clock.ScaledClock` (threads, N times faster than real time) — or the
-same :class:`~uavmesh.uav.clock.ManualClock` with ``start(threaded=False)`` and advance them
+:class:`~uavmesh.clock.ScaledClock` (threads, N times faster than real time) — or the
+same :class:`~uavmesh.clock.ManualClock` with ``start(threaded=False)`` and advance them
 all with :func:`step_nodes` (deterministic lock-step) — and the same ``atmosphere``. Uplinked
 ``RollPlan`` messages reach ``node.sim.flight`` through the bus; ``node.sim.flight.apply_plan``
 feeds one directly, and ``node.sim.flight.state`` / ``.cell`` read where the aircraft is.
@@ -26,10 +26,10 @@ from typing import Any
 
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.msgs import load_store
 from uavmesh.radio import Address, Transport
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus
-from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.uav.codes import TABLE_NAME, CodeTable
 from uavmesh.uav.config import NodeConfig, SensorConfig
 from uavmesh.uav.errors import TransmitterError

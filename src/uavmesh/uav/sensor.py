@@ -26,9 +26,9 @@ from typing import Any, ClassVar
 
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import Clock
 from uavmesh.msgs import resolve_type
 from uavmesh.uav.bus import Bus, BusMessage, PublisherInfo, Subscription
-from uavmesh.uav.clock import Clock
 from uavmesh.uav.config import SensorConfig
 from uavmesh.uav.errors import PublishError
 from uavmesh.uav.executor import Executor, Timer

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from uavmesh.clock import Clock
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.uav.bus import Bus, BusMessage, Subscription
-from uavmesh.uav.clock import Clock
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.messages import time_seconds
 

@@ -16,12 +16,15 @@ from typing import Any
 
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.msgs import load_store
 from uavmesh.uav.bus import BusMessage, InProcessBus
-from uavmesh.uav.clock import ManualClock
 from uavmesh.uav.executor import Executor
 from uavmesh.uav.sensor import Sensor, SensorContext, SensorRunner
+
+HARNESS_START = 1_700_000_000.0
+"""Where the harness's clock starts by default: a Unix time, so stamps look like real ones."""
 
 
 class SensorHarness:
@@ -40,7 +43,7 @@ class SensorHarness:
         **config: Any,
     ) -> None:
         self.store = store if store is not None else load_store()
-        self.clock = clock if clock is not None else ManualClock()
+        self.clock = clock if clock is not None else ManualClock(HARNESS_START)
         self.bus = InProcessBus(self.store)
         self.executor = Executor(self.clock, name or sensor_cls.__name__)
         self.received: list[BusMessage] = []

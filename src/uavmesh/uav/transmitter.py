@@ -20,9 +20,10 @@ import logging
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
+from uavmesh.clock import Clock, MonotonicClock, SystemClock
 from uavmesh.codec import Layout, PackError, compile_layout
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.ground_session import GroundSession, Outcome, Sample
@@ -30,7 +31,6 @@ from uavmesh.link.signing import Signer
 from uavmesh.link.uav_session import Backoff, UavSession
 from uavmesh.radio import DeliveryError, RadioUnavailableError, Transport, TransportClosedError
 from uavmesh.uav.bus import ORIGIN_DOWNLINK, Bus, BusMessage, PublisherInfo, Subscription
-from uavmesh.uav.clock import Clock, SystemClock
 from uavmesh.uav.codes import CodeTable
 from uavmesh.uav.config import TopicConfig, TransmitConfig
 from uavmesh.uav.errors import CodeTableError, NoGpsFixError
@@ -118,7 +118,7 @@ class Transmitter:
         signer: Signer | None = None,
         max_payload: int | None = None,
         clock: Clock | None = None,
-        link_clock: Callable[[], float] = time.monotonic,
+        link_clock: Clock | None = None,
         send_timeout: float | None = None,
     ) -> None:
         self.hostname = hostname
@@ -132,7 +132,7 @@ class Transmitter:
         self.require_fix = require_fix
         self.clock = clock or SystemClock()
         self.send_timeout = send_timeout
-        self._link_clock = link_clock
+        self._link_clock = link_clock if link_clock is not None else MonotonicClock()
         self.max_payload = max_payload if max_payload is not None else transport.max_payload
         address = int(transport.address)
         backoff = Backoff(
@@ -141,7 +141,7 @@ class Transmitter:
         )
         self.session = UavSession(
             hostname,
-            link_clock,
+            self._link_clock,
             max_payload=self.max_payload,
             signer=signer,
             address=address,
@@ -149,7 +149,11 @@ class Transmitter:
             backoff=backoff,
         )
         self.downlink = GroundSession(
-            bus.store, link_clock, max_payload=self.max_payload, signer=signer, address=address
+            bus.store,
+            self._link_clock,
+            max_payload=self.max_payload,
+            signer=signer,
+            address=address,
         )
         self.endpoint = LinkEndpoint(self.downlink, signer=signer)
         self.endpoint.add_sender(self.ground, self.session)
@@ -322,7 +326,7 @@ class Transmitter:
             wait = _IDLE_POLL_S
             due = self.session.next_due()
             if due is not None:
-                wait = min(wait, max(0.0, due - self._link_clock()))
+                wait = min(wait, max(0.0, due - self._link_clock.now()))
             if self._radio_down_until:
                 wait = max(wait, self._radio_down_until - time.monotonic())
             self._wake.wait(max(0.001, wait))
