@@ -18,6 +18,12 @@ from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
 from uavmesh.codec.errors import CodecError, PackError, PayloadSizeError
+from uavmesh.codec.fieldtypes import (
+    NUMPY_DTYPES,
+    STRUCT_CODES,
+    primitive_default,
+    primitive_dtype,
+)
 from uavmesh.msgs import resolve_type
 
 HEADER_SIZE = 10
@@ -28,38 +34,6 @@ SIGNATURE_SIZE = 8
 
 HEADER_TYPE = "std_msgs/msg/Header"
 DONT_TRANSMIT = "DONT_TRANSMIT"
-
-STRUCT_CODES: dict[str, str] = {
-    "bool": "?",
-    "byte": "B",
-    "octet": "B",
-    "uint8": "B",
-    "char": "B",
-    "int8": "b",
-    "int16": "h",
-    "uint16": "H",
-    "int32": "i",
-    "uint32": "I",
-    "int64": "q",
-    "uint64": "Q",
-    "float32": "f",
-    "float64": "d",
-}
-
-NUMPY_DTYPES: dict[str, str] = {
-    "?": "?",
-    "B": "u1",
-    "b": "i1",
-    "h": "<i2",
-    "H": "<u2",
-    "i": "<i4",
-    "I": "<u4",
-    "q": "<i8",
-    "Q": "<u8",
-    "f": "<f4",
-    "d": "<f8",
-}
-
 
 @dataclass(frozen=True)
 class _Slot:
@@ -112,28 +86,13 @@ def _digest(type_name: str, slots: Sequence[_Slot]) -> bytes:
     return hashlib.sha256(text.encode("utf-8")).digest()[:4]
 
 
-def _default_value(store: Typestore, desc: tuple[Any, Any], classes: dict[str, Any]) -> str:
-    """Python source for the default value of one field (dropped or truncated)."""
+def _default_source(desc: tuple[Any, Any]) -> str:
+    """Python source for the default of a primitive or sequence field (neither on the air)."""
     node, detail = desc
     if node == Nodetype.BASE:
-        base = detail[0]
-        if base in ("string", "wstring"):
-            return "''"
-        if base == "bool":
-            return "False"
-        return "0.0" if base.startswith("float") else "0"
-    if node == Nodetype.NAME:
-        return _construct(store, detail, "", _Packed({}, {}), classes)
-    (inner_node, inner_detail), length = detail
-    if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
-        dtype = NUMPY_DTYPES[STRUCT_CODES[inner_detail[0]]]
-        count = length if node == Nodetype.ARRAY else 0
-        return f"_np.zeros({count}, dtype={dtype!r})"
-    if node == Nodetype.SEQUENCE:
-        return "[]"
-    return (
-        "[" + ", ".join([_default_value(store, (inner_node, inner_detail), classes)] * length) + "]"
-    )
+        return repr(primitive_default(detail[0]))
+    dtype = primitive_dtype(desc)
+    return f"_np.zeros(0, dtype={dtype!r})" if dtype is not None else "[]"
 
 
 @dataclass(frozen=True)
@@ -163,28 +122,26 @@ def _field_source(
     node, detail = desc
     if node == Nodetype.BASE:
         return (
-            f"_v[{packed.index[name]}]"
-            if name in packed.index
-            else _default_value(store, desc, classes)
+            f"_v[{packed.index[name]}]" if name in packed.index else _default_source(desc)
         )
     if node == Nodetype.NAME:
         return _construct(store, detail, f"{name}.", packed, classes)
     if node == Nodetype.SEQUENCE:
-        return _default_value(store, desc, classes)
+        return _default_source(desc)
     (inner_node, inner_detail), length = detail
     if inner_node == Nodetype.NAME:
         items = [
             _construct(store, inner_detail, f"{name}[{i}].", packed, classes) for i in range(length)
         ]
         return "[" + ", ".join(items) + "]"
-    if inner_detail[0] not in STRUCT_CODES:
-        return "[" + ", ".join(["''"] * length) + "]"
-    dtype = NUMPY_DTYPES[STRUCT_CODES[inner_detail[0]]]
+    dtype = primitive_dtype(desc)
+    if dtype is None:  # strings
+        return "[" + ", ".join([_default_source(detail[0])] * length) + "]"
     names = [f"{name}[{i}]" for i in range(length)]
     if all(n in packed.index for n in names):
         # The whole array is on the wire, contiguous: view it straight out of the payload.
         return f"_np.frombuffer(_p, {dtype!r}, {length}, _o + {packed.offset[names[0]]})"
-    zero = "False" if inner_detail[0] == "bool" else "0"
+    zero = repr(primitive_default(inner_detail[0]))
     items = [f"_v[{packed.index[n]}]" if n in packed.index else zero for n in names]
     return f"_np.array([{', '.join(items)}], dtype={dtype!r})"
 

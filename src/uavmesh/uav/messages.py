@@ -8,7 +8,7 @@ import numpy as np
 from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
-from uavmesh.codec import NUMPY_DTYPES, STRUCT_CODES, stamp_from_gps
+from uavmesh.codec import field_default, primitive_dtype, stamp_from_gps
 from uavmesh.uav.errors import PublishError
 
 HEADER_TYPE = "std_msgs/msg/Header"
@@ -46,31 +46,11 @@ def header_stamp(msg: Any) -> float | None:
     return seconds if seconds != 0.0 else None
 
 
-def _default(store: Typestore, desc: tuple[Any, Any]) -> Any:
-    node, detail = desc
-    if node == Nodetype.BASE:
-        base = detail[0]
-        if base in ("string", "wstring"):
-            return ""
-        if base == "bool":
-            return False
-        return 0.0 if base.startswith("float") else 0
-    if node == Nodetype.NAME:
-        return new_message(store, detail)
-    (inner_node, inner_detail), length = detail
-    count = length if node == Nodetype.ARRAY else 0
-    if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
-        return np.zeros(count, dtype=NUMPY_DTYPES[STRUCT_CODES[inner_detail[0]]])
-    return [_default(store, (inner_node, inner_detail)) for _ in range(count)]
-
-
-def _coerce(store: Typestore, desc: tuple[Any, Any], value: Any) -> Any:
+def _coerce(desc: tuple[Any, Any], value: Any) -> Any:
     """Lists for primitive arrays become numpy arrays of the field's dtype."""
-    node, detail = desc
-    if node in (Nodetype.ARRAY, Nodetype.SEQUENCE) and not isinstance(value, np.ndarray):
-        inner_node, inner_detail = detail[0]
-        if inner_node == Nodetype.BASE and inner_detail[0] in STRUCT_CODES:
-            return np.asarray(value, dtype=NUMPY_DTYPES[STRUCT_CODES[inner_detail[0]]])
+    dtype = primitive_dtype(desc)
+    if dtype is not None and not isinstance(value, np.ndarray):
+        return np.asarray(value, dtype=dtype)
     return value
 
 
@@ -87,7 +67,7 @@ def new_message(store: Typestore, type_name: str, **fields: Any) -> Any:
     if unknown:
         raise PublishError(f"{type_name} has no field(s) {', '.join(sorted(unknown))}")
     values = {
-        name: _coerce(store, desc, fields[name]) if name in fields else _default(store, desc)
+        name: _coerce(desc, fields[name]) if name in fields else field_default(store, desc)
         for name, desc in fielddefs.items()
     }
     return store.types[type_name](**values)

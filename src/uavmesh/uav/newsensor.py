@@ -12,6 +12,7 @@ from typing import Any
 from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
+from uavmesh.codec import primitive_default
 from uavmesh.msgs import resolve_type
 from uavmesh.uav.errors import NewSensorError
 from uavmesh.uav.messages import HEADER_TYPE
@@ -156,21 +157,17 @@ def names_for(name: str) -> tuple[str, str]:
     return module, cls
 
 
-def _literal(store: Typestore, desc: tuple[Any, Any]) -> str | None:
+def _literal(desc: tuple[Any, Any]) -> str | None:
+    """The scaffold's literal for a field's default; None for nested messages."""
     node, detail = desc
     if node == Nodetype.BASE:
-        base = detail[0]
-        if base in ("string", "wstring"):
-            return '""'
-        if base == "bool":
-            return "False"
-        return "0.0" if base.startswith("float") else "0"
-    if node == Nodetype.ARRAY and detail[0][0] == Nodetype.BASE:
-        element = _literal(store, detail[0])
-        return f"[{element}] * {detail[1]}"
-    if node == Nodetype.SEQUENCE and detail[0][0] == Nodetype.BASE:
-        return "[]"
-    return None  # nested messages keep their defaults
+        value = primitive_default(detail[0])
+        return f'"{value}"' if isinstance(value, str) else repr(value)  # the template's quotes
+    if node == Nodetype.NAME or detail[0][0] != Nodetype.BASE:
+        return None  # nested messages (and arrays of them) keep their defaults
+    if node == Nodetype.ARRAY:
+        return f"[{_literal(detail[0])}] * {detail[1]}"
+    return "[]"  # a sequence
 
 
 def _type_text(desc: tuple[Any, Any]) -> str:
@@ -190,7 +187,7 @@ def field_lines(store: Typestore, type_name: str) -> tuple[list[str], bool]:
         if name == "header" and desc == (Nodetype.NAME, HEADER_TYPE):
             header = True
             continue
-        value = _literal(store, desc)
+        value = _literal(desc)
         if value is None:
             lines.append(f'            # "{name}": a {_type_text(desc)} (left at its defaults)')
         else:
