@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from uavmesh.mission.planner import RoundInput, RoundPlanner, lawnmower_spacing
+from uavmesh.mission.planner import GEOFENCE_MARGIN, RoundInput, RoundPlanner, lawnmower_spacing
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.presets import get_preset
@@ -95,13 +95,44 @@ def test_the_geofence_turns_back_a_plan_that_leaves_the_map() -> None:
     assert planner.geofence_cuts == [1]
 
 
+def _fly_then_loiter(planner: RoundPlanner, pose: Pose, plan: tuple[float, ...],
+                     tail: int) -> tuple[list[tuple[float, float]], list[bool]]:
+    """Fly ``plan`` from ``pose``, then ``tail`` steps of the on-board loiter: the positions
+    after every step, and for each planned roll whether it is what the loiter would fly."""
+    from uavmesh.plan.aircraft import Aircraft
+
+    a = Aircraft(pose.x, pose.y, pose.psi, PRESET.speed, PRESET.gravity)
+    last = planner.loiter.loiter_roll
+    track, loitering = [], []
+    for roll in plan:
+        loitering.append(roll == planner.loiter(Pose(0.0, a.x, a.y, a.psi, last)))
+        a.step(roll, PRESET.dt)
+        track.append((a.x, a.y))
+        last = roll
+    for _ in range(tail):
+        last = planner.loiter(Pose(0.0, a.x, a.y, a.psi, last))
+        a.step(last, PRESET.dt)
+        track.append((a.x, a.y))
+    return track, loitering
+
+
 def test_every_planned_round_stays_on_the_map_with_its_loiter() -> None:
+    """Sent as planned or cut by the geofence, a plan followed by the loiter (a lost uplink)
+    keeps the aircraft inside the geofence; a cut plan ends in the loiter's own rolls."""
     planner = RoundPlanner(PRESET, 1, "greedy")
     belief, wind, _ = inputs()
     rng = np.random.default_rng(8)
+    m = GEOFENCE_MARGIN
+    cuts = 0
     for _ in range(30):
-        pose = Pose(0.0, rng.uniform(0.5, 98.5), rng.uniform(0.5, 48.5), rng.uniform(-3, 3))
+        pose = Pose(0.0, rng.uniform(2.0, 97.0), rng.uniform(2.0, 47.0), rng.uniform(-3, 3))
+        before = planner.geofence_cuts[0]
         (plan,) = planner.plan(belief, wind, RoundInput(0, [pose]))
-        assert plan is not None
-        ok, _a, _r = planner._stays_on((pose.x, pose.y, pose.psi), list(plan), 30)
-        assert ok or planner.geofence_cuts[0] > 0
+        assert plan is not None and len(plan) == 10
+        track, loitering = _fly_then_loiter(planner, pose, plan, 3 * planner.horizon)
+        assert all(m <= x <= PRESET.map_x - 1 - m and m <= y <= PRESET.map_y - 1 - m
+                   for x, y in track), pose
+        if planner.geofence_cuts[0] > before:
+            cuts += 1
+            assert loitering[-1], pose  # the cut plan was finished with the loiter
+    assert cuts > 0  # the geofence had plans to cut (greedy flies for the edges)
