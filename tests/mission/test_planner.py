@@ -125,6 +125,8 @@ def test_every_planned_round_stays_on_the_map_with_its_loiter() -> None:
     m = GEOFENCE_MARGIN
     cuts = 0
     for _ in range(30):
+        # Starts inside the fence: from outside it no prefix may be safe, and the bare loiter
+        # is sent without a guarantee.
         pose = Pose(0.0, rng.uniform(2.0, 97.0), rng.uniform(2.0, 47.0), rng.uniform(-3, 3))
         before = planner.geofence_cuts[0]
         (plan,) = planner.plan(belief, wind, RoundInput(0, [pose]))
