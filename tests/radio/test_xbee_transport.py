@@ -129,7 +129,8 @@ def test_callback_may_send(harness: Harness) -> None:
     acks = inbox(uav)
     for i in range(5):
         assert uav.send(g.address, bytes([i])) is DeliveryStatus.SUCCESS
-    assert wait_until(lambda: len(acks) == 5)
+    # An ack can reach the UAV before the ground's send() returns its status: wait for both.
+    assert wait_until(lambda: len(acks) == 5 and len(statuses) == 5)
     assert statuses == [DeliveryStatus.SUCCESS] * 5
     assert [p for _, p, _ in acks] == [b"ack:" + bytes([i]) for i in range(5)]
 
