@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from uavmesh.clock import ManualClock
 from uavmesh.radio import (
     Address,
     AtCommandError,
@@ -51,7 +52,7 @@ def test_unicast_broadcast_and_clock(harness: Harness) -> None:
     g, u, v = (
         mesh.add_node(n, p) for n, p in [("ground", (0, 0)), ("uav1", (900, 0)), ("uav2", (0, 900))]
     )
-    ground = transport(harness, g.port, clock=lambda: 42.5)
+    ground = transport(harness, g.port, clock=ManualClock(42.5))
     uav1, uav2 = transport(harness, u.port), transport(harness, v.port)
     got, got2 = inbox(ground), inbox(uav2)
     assert uav1.send(g.address, b"\x7e\x7d\x11\x13 data") is DeliveryStatus.SUCCESS
@@ -128,9 +129,8 @@ def test_callback_may_send(harness: Harness) -> None:
     acks = inbox(uav)
     for i in range(5):
         assert uav.send(g.address, bytes([i])) is DeliveryStatus.SUCCESS
-    assert wait_until(lambda: len(acks) == 5)
-    # The echo's ack can reach uav1 before the ground's send() has its Transmit Status back.
-    assert wait_until(lambda: len(statuses) == 5)
+    # An ack can reach the UAV before the ground's send() returns its status: wait for both.
+    assert wait_until(lambda: len(acks) == 5 and len(statuses) == 5)
     assert statuses == [DeliveryStatus.SUCCESS] * 5
     assert [p for _, p, _ in acks] == [b"ack:" + bytes([i]) for i in range(5)]
 

@@ -7,10 +7,11 @@ import math
 import pytest
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.plan.aircraft import MAX_ROLL, Aircraft
 from uavmesh.sim import Plan, SimFlight
-from uavmesh.uav import ManualClock, unix_to_gps
+from uavmesh.uav import unix_to_gps
 from uavmesh.uav.messages import new_message, time_msg
 
 T0 = 1_700_000_000.0

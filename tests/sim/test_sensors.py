@@ -9,8 +9,9 @@ import pytest
 from rosbags.typesys.store import Typestore
 
 from tests.uav.helpers import node_config
+from uavmesh.clock import ManualClock
 from uavmesh.sim import SIMULATOR, SimFlight, SimWind, build_simulation, default_atmosphere
-from uavmesh.uav import ManualClock, UavNode, parse_config, step_nodes, unix_to_gps
+from uavmesh.uav import UavNode, parse_config, step_nodes, unix_to_gps
 from uavmesh.uav.bus import BusMessage
 from uavmesh.uav.config import SimConfig
 from uavmesh.uav.testing import SensorHarness

@@ -15,6 +15,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import ManualClock, ScaledClock
 from uavmesh.link import generate_key, load_signer
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.radio import (
@@ -25,7 +26,7 @@ from uavmesh.radio import (
     RadioUnavailableError,
 )
 from uavmesh.sim import SIMULATOR
-from uavmesh.uav import ManualClock, ScaledClock, UavNode, gps_to_unix, parse_config, step_nodes
+from uavmesh.uav import UavNode, gps_to_unix, parse_config, step_nodes
 from uavmesh.uav.messages import new_message
 
 from .helpers import GROUND_ADDRESS, GroundReceiver, node_config

@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from uavmesh.clock import Clock
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.plan.aircraft import MAX_ROLL, Aircraft
 from uavmesh.uav.bus import Bus, BusMessage, Subscription
-from uavmesh.uav.clock import Clock
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.messages import time_seconds
 from uavmesh.world.sensors import CELL_M

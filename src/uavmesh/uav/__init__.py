@@ -8,7 +8,6 @@ part of the runtime: a simulated node is given a :class:`Simulator` (:mod:`uavme
 """
 
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus, PublisherInfo, Subscription
-from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.uav.codes import CodeTable
 from uavmesh.uav.config import (
     NodeConfig,
@@ -46,7 +45,6 @@ __all__ = [
     "Bus",
     "BusError",
     "BusMessage",
-    "Clock",
     "CodeTable",
     "CodeTableError",
     "Executor",
@@ -54,7 +52,6 @@ __all__ = [
     "FlightLogError",
     "GpsTime",
     "InProcessBus",
-    "ManualClock",
     "NewSensorError",
     "NoGpsFixError",
     "NodeConfig",
@@ -62,7 +59,6 @@ __all__ = [
     "PublishError",
     "Publisher",
     "PublisherInfo",
-    "ScaledClock",
     "Sensor",
     "SensorConfig",
     "SensorContext",
@@ -73,7 +69,6 @@ __all__ = [
     "Simulator",
     "StrictSensorConfig",
     "Subscription",
-    "SystemClock",
     "TimeReference",
     "Timer",
     "TopicNameError",

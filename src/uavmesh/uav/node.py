@@ -9,8 +9,8 @@
     node.stop()
 
 A mission runs N nodes in one process on a shared clock: give each node the same
-:class:`~uavmesh.uav.clock.ScaledClock` (threads, N times faster than real time) — or the
-same :class:`~uavmesh.uav.clock.ManualClock` with ``start(threaded=False)`` and advance them
+:class:`~uavmesh.clock.ScaledClock` (threads, N times faster than real time) — or the
+same :class:`~uavmesh.clock.ManualClock` with ``start(threaded=False)`` and advance them
 all with :func:`step_nodes` (deterministic lock-step) — and the same ``atmosphere``. A node
 with ``[sim]`` or ``sim.*`` sensors needs ``simulator=uavmesh.sim.SIMULATOR`` (``uav`` imports
 no simulation itself); then uplinked ``RollPlan`` messages reach ``node.sim.flight`` through
@@ -27,10 +27,10 @@ from typing import Any
 
 from rosbags.typesys.store import Typestore
 
+from uavmesh.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.msgs import load_store
 from uavmesh.radio import Address, Transport, open_transport
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus
-from uavmesh.uav.clock import Clock, ManualClock, ScaledClock, SystemClock
 from uavmesh.uav.codes import TABLE_NAME, CodeTable
 from uavmesh.uav.config import NodeConfig, SensorConfig
 from uavmesh.uav.errors import TransmitterError, UavConfigError
