@@ -13,8 +13,8 @@ import argparse
 import json
 import time
 
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import CommandLog
+from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.sim.flight import Plan
 
 ROUND_S = 2.0

@@ -7,8 +7,8 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import CommandLog
+from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.sim.flight import Plan
 
 DT = 0.2

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.mission.tracks import Fix, GeoFrame, UavTrack
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.sim import Plan
+from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.uav.config import DEFAULT_ORIGIN
 from uavmesh.world.sensors import GeoOrigin
 

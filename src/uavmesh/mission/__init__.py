@@ -11,7 +11,7 @@ flight logs.
   -> :class:`MissionResult`.
 * :class:`GroundPicture` (belief, located samples, wind estimate from received rows),
   :class:`RoundPlanner` (one round of plans), :class:`PlannerLoop` (the planning thread),
-  :class:`SafeLoiter` (the on-board loiter without a plan), :func:`fit_plume`.
+  :func:`fit_plume`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from uavmesh.mission.errors import MissionConfigError, MissionError
 
 if TYPE_CHECKING:
     from uavmesh.mission.config import ROUND_STEPS, MissionConfig
-    from uavmesh.mission.failsafe import SafeLoiter
     from uavmesh.mission.loop import PlannerLoop
     from uavmesh.mission.picture import GroundPicture
     from uavmesh.mission.planner import RoundPlanner
@@ -44,7 +43,6 @@ __all__ = [
     "PlannerLoop",
     "PlumeEstimate",
     "RoundPlanner",
-    "SafeLoiter",
     "UavSummary",
     "build_world",
     "fit_plume",
@@ -53,7 +51,6 @@ __all__ = [
 
 _LAZY = {
     "ROUND_STEPS": "config", "MissionConfig": "config",
-    "SafeLoiter": "failsafe",
     "PlannerLoop": "loop", "GroundPicture": "picture", "RoundPlanner": "planner",
     "PlumeEstimate": "plume_fit", "fit_plume": "plume_fit", "MissionResult": "result",
     "UavSummary": "result", "Mission": "runner", "run_mission": "runner",

@@ -7,7 +7,7 @@ and one module per aircraft, each on a pseudo-terminal driven by the real digi-x
 :class:`~uavmesh.clock.ScaledClock`, with simulated GPS, wind, PTH and gas sensors reading the
 mission's atmosphere (stamped at their position's time);
 its flight flies the plans that arrive over the mesh and, without one, the geofenced loiter
-of :mod:`uavmesh.mission.failsafe`. :meth:`EmulatedFleet.follow` moves
+of :mod:`uavmesh.sim.failsafe`. :meth:`EmulatedFleet.follow` moves
 each module to its aircraft (cells x 10 m, at flight altitude).
 
 The configuration of every node is also written as TOML (``<out>/config/<uav>.toml``): with
@@ -27,11 +27,12 @@ from typing import Any
 
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionError
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.tomlout import dumps
 from uavmesh.mission.world import MissionWorld
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.sim import SIMULATOR, FlightState, Plan
+from uavmesh.sim.failsafe import SafeLoiter
+from uavmesh.sim.guard import PlanGuard
 from uavmesh.uav.bus import BusMessage
 from uavmesh.world.sensors import CELL_M
 
@@ -198,6 +199,7 @@ class EmulatedFleet:
                            store=self.typestore, clock=clock, atmosphere=self.world.atmosphere,
                            own_transport=True, simulator=SIMULATOR)
             node.sim.flight.fallback = self.loiter
+            node.sim.flight.guard = PlanGuard(self.loiter, stale_after_s=self.config.round_s)
             recorder = OnboardPlans(node.gps.to_gps_or_nominal)
             node.bus.subscribe(None, recorder.on_message, ROLL_PLAN_TYPE)
             self.nodes[hostname] = node

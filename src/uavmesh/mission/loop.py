@@ -8,7 +8,7 @@ rolls it was sent (:mod:`uavmesh.mission.predict`), plans the round
 (:class:`~uavmesh.mission.planner.RoundPlanner`) and sends each aircraft its ``RollPlan``
 (``header.stamp`` = ``T_k``) through the ground station. When it wakes too late for ``T_k``
 (a slow machine) it moves the round to the next start it can still make; in between, the
-aircraft loiter (:mod:`uavmesh.mission.failsafe`).
+aircraft loiter (:mod:`uavmesh.sim.failsafe`).
 """
 
 from __future__ import annotations
@@ -29,12 +29,12 @@ from uavmesh.clock import Clock
 from uavmesh.errors import UavmeshError
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.sim import Plan
+from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import stamped
 

@@ -19,7 +19,7 @@ The observation's time feature ``t / T`` wraps within the preset's episode, so a
 longer than the training episode stays inside what the policy was trained on.
 
 **Geofence.** Every plan is checked before it is sent: flown from the planned start pose and
-followed by the on-board loiter (:class:`~uavmesh.mission.failsafe.SafeLoiter`, which is
+followed by the on-board loiter (:class:`~uavmesh.sim.failsafe.SafeLoiter`, which is
 what the aircraft flies when no newer plan arrives), it must stay on the map. A plan that
 does not is cut after its longest prefix that does, and finished with the loiter's rolls --
 so an aircraft whose uplink is lost after any plan stays on the map, and a baseline that
@@ -37,7 +37,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmesh.mission.config import ROUND_STEPS
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.plan.belief import BeliefMap
@@ -46,6 +45,7 @@ from uavmesh.plan.presets import Preset
 from uavmesh.plan.registry import PolicySpec, build_policy
 from uavmesh.plan.sim import ExplorationSim
 from uavmesh.plan.turntaking import TurnTakingPlanner
+from uavmesh.sim.failsafe import SafeLoiter
 
 __all__ = ["RoundInput", "RoundPlanner"]
 

@@ -1,7 +1,7 @@
 """What the ground knows each aircraft flies, and where that puts it.
 
 The ground planner commanded every roll it sent (:class:`CommandLog`: the plans, and between
-them the on-board loiter of :mod:`uavmesh.mission.failsafe`), so from a few received fixes it
+them the on-board loiter of :mod:`uavmesh.sim.failsafe`), so from a few received fixes it
 can estimate an aircraft's pose without differentiating noisy positions: it flies the
 commanded rolls from an unknown pose, which gives the trajectory's shape, and fits that shape
 to the fixes by a rigid 2-D alignment (rotation + translation, least squares, closed form).
@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.tracks import Fix
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.sim import Plan
+from uavmesh.sim.failsafe import SafeLoiter
 
 __all__ = ["CommandLog", "Pose", "Step", "estimate_pose", "extrapolate"]
 

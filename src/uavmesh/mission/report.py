@@ -234,13 +234,15 @@ def _pct(value: float | None) -> str:
 
 
 def plans_table(result: MissionResult) -> list[str]:
-    out = ["| UAV | plans sent | received on board | late | cut by the geofence |"
+    out = ["| UAV | plans sent | received on board | late | cut by the ground's geofence |"
+           " cut on board | stale, dropped on board |"
            " steps under a plan (%) | flown as planned (%) | left the map |",
-           "|---|---:|---:|---:|---:|---:|---:|---|"]
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for u in result.uavs:
         left = "never" if u.left_map_at is None else f"at {u.left_map_at:.1f} s"
         out.append(f"| {u.uav} | {u.plans_sent} | {u.plans_received} | {u.plans_late} |"
-                   f" {u.geofence_cuts} | {_pct(u.plan_covered)} | {_pct(u.plan_followed)} |"
+                   f" {u.geofence_cuts} | {u.onboard_cuts} | {u.onboard_stale} |"
+                   f" {_pct(u.plan_covered)} | {_pct(u.plan_followed)} |"
                    f" {left} |")
     return out
 

@@ -47,6 +47,10 @@ class UavSummary:
     plans_late: int | None = None
     geofence_cuts: int = 0
     """Plans the geofence cut short (they would have led off the map)."""
+    onboard_cuts: int = 0
+    """Plans the aircraft's own guard cut short or refused (they would have led off the map)."""
+    onboard_stale: int = 0
+    """Plans the aircraft dropped because their start had passed by more than a round."""
     plan_covered: float | None = None
     plan_followed: float | None = None
     off_map_steps: int | None = None

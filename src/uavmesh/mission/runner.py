@@ -34,7 +34,6 @@ import numpy as np
 from uavmesh.clock import ScaledClock
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionConfigError, MissionError
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.fleet import BAUD, EmulatedFleet, OnboardPlans
 from uavmesh.mission.loop import PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
@@ -48,6 +47,8 @@ from uavmesh.mission.tomlout import dumps
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.view import FleetLine, LiveView, ViewState
 from uavmesh.mission.world import METHANE_G_MOL, MissionWorld, build_world
+from uavmesh.sim.failsafe import SafeLoiter
+from uavmesh.sim.guard import GuardCounts
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.world.sensors import GeoOrigin
 
@@ -302,6 +303,8 @@ class Mission:
                 delay_q3=s.delay_q3 if s else None, delay_p95=s.delay_p95 if s else None,
                 plans_sent=live.loop.stats.plans_sent[h], plans_received=len(onboard.received()),
                 plans_late=onboard.late(), geofence_cuts=live.loop.planner.geofence_cuts[i],
+                onboard_cuts=_guard(node).cut + _guard(node).refused,
+                onboard_stale=_guard(node).stale,
                 plan_covered=follow.covered,
                 plan_followed=follow.followed, off_map_steps=off,
                 left_map_at=None if left is None else unix_to_gps(left) - live.gps0,
@@ -390,3 +393,8 @@ def _plume_summary(plume: PlumeEstimate | None, world: MissionWorld) -> dict[str
 def run_mission(config: MissionConfig, *, stream: TextIO | None = None) -> MissionResult:
     """Run one mission (see :class:`Mission`)."""
     return Mission(config, stream=stream).run()
+
+
+def _guard(node: Any) -> GuardCounts:
+    guard = node.sim.flight.guard
+    return guard.counts if guard is not None else GuardCounts()

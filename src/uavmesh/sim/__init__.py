@@ -9,7 +9,9 @@ world's atmosphere at the aircraft. A node runs them when given :data:`SIMULATOR
 """
 
 from uavmesh.sim.errors import SimError
+from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.sim.flight import FlightState, Plan, SimFlight
+from uavmesh.sim.guard import GuardCounts, PlanGuard
 from uavmesh.sim.onboard import SIM_SENSOR_KINDS, SIM_STEP_S, SIMULATOR, NodeSimulator
 from uavmesh.sim.sensors import (
     SimGas,
@@ -26,8 +28,11 @@ __all__ = [
     "SIM_SENSOR_KINDS",
     "SIM_STEP_S",
     "FlightState",
+    "GuardCounts",
     "NodeSimulator",
     "Plan",
+    "PlanGuard",
+    "SafeLoiter",
     "SimError",
     "SimFlight",
     "SimGas",

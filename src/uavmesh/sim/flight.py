@@ -28,6 +28,7 @@ import numpy as np
 from uavmesh.clock import Clock
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.plan.aircraft import MAX_ROLL, Aircraft
+from uavmesh.sim.guard import PlanGuard
 from uavmesh.uav.bus import Bus, BusMessage, Subscription
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.messages import time_seconds
@@ -112,6 +113,8 @@ class SimFlight:
         self.gps_time = gps_time
         self.fallback = fallback
         """Roll (radians) when no plan is active, from the current state; None: ``loiter_roll``."""
+        self.guard: PlanGuard | None = None
+        """Checks every plan against the map before and while it flies (None: no checks)."""
         self.aircraft = Aircraft(float(start[0]), float(start[1]), float(start[2]), speed, gravity)
         self._t0 = clock.now()
         self._steps = 0
@@ -139,8 +142,11 @@ class SimFlight:
             # Keep older plans that have not ended yet: the newer one overrides them only
             # from its start on (the next round's plan arrives before the current one ends).
             now = self.gps_time(self._time)
-            self._plans = [p for p in self._plans if p.end > now] + [plan]
             self.plans_received += 1
+            guarded = self._guarded(plan, now)
+            if guarded is None:
+                return
+            self._plans = [p for p in self._plans if p.end > now] + [guarded]
         log.debug(
             "plan of round %d: %d rolls from GPS %.3f", plan.round_id, len(plan.rolls), plan.start
         )
@@ -158,12 +164,32 @@ class SimFlight:
             self._subscription.close()
             self._subscription = None
 
+    def _guarded(self, plan: Plan, now: float) -> Plan | None:
+        """``plan`` as the guard lets it fly (maybe cut short), or None: not at all."""
+        if self.guard is None:
+            return plan
+        current = [p for p in self._plans if p.end > now]
+
+        def before(t: float, _a: Aircraft) -> float | None:
+            return _planned(current, t)
+
+        verdict = self.guard.vet(plan.rolls, plan.start, plan.dt, now, self.aircraft, self.dt,
+                                 before)
+        if verdict.keep == len(plan.rolls):
+            return plan
+        log.info("plan of round %d: %s; %s", plan.round_id, verdict.reason,
+                 f"flying {verdict.keep} of its {len(plan.rolls)} rolls" if verdict.keep
+                 else "not flown")
+        if verdict.keep == 0:
+            return None
+        return Plan(plan.start, plan.dt, plan.rolls[:verdict.keep], plan.round_id)
+
     def _roll_for(self, system_time: float) -> float:
-        gps = self.gps_time(system_time)
-        for plan in reversed(self._plans):
-            roll = plan.roll_at(gps)
-            if roll is not None:
-                return float(np.clip(roll, -MAX_ROLL, MAX_ROLL))
+        roll = _planned(self._plans, self.gps_time(system_time))
+        if roll is not None:
+            roll = float(np.clip(roll, -MAX_ROLL, MAX_ROLL))
+            if self.guard is None or self.guard.in_flight(roll, self.aircraft, self.dt):
+                return roll
         if self.fallback is not None:
             return float(np.clip(self.fallback(self._state()), -MAX_ROLL, MAX_ROLL))
         return self.loiter_roll
@@ -208,3 +234,12 @@ class SimFlight:
     @property
     def on_map(self) -> bool:
         return self.aircraft.on_map(self.map_size)
+
+
+def _planned(plans: Sequence[Plan], gps: float) -> float | None:
+    """The roll the newest of ``plans`` flying at GPS ``gps`` commands, or None."""
+    for plan in reversed(plans):
+        roll = plan.roll_at(gps)
+        if roll is not None:
+            return roll
+    return None

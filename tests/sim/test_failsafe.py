@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from uavmesh.clock import ManualClock
-from uavmesh.mission.failsafe import SafeLoiter
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.sim import Plan, SimFlight
+from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.uav.gpstime import unix_to_gps
 
 SHAPE = (100, 50)
