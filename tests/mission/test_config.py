@@ -117,3 +117,19 @@ def test_the_api_refuses_a_non_empty_out_dir(tmp_path: Path) -> None:
     with pytest.raises(MissionConfigError, match="refusing to overwrite"):
         Mission(MissionConfig(out_dir=tmp_path, view="off")).run()
     assert (tmp_path / "summary.json").read_text() == "{}"
+
+
+def test_speed_max_and_fixed_speed_reach_the_config(tmp_path: Path) -> None:
+    import argparse
+
+    from uavmesh.mission.cli import build_config, register
+    from uavmesh.mission.config import MAX_SPEED
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["mission", "--speed", "max", "--fixed-speed"])
+    config = build_config(args, tmp_path / "out")
+    assert config.speed == MAX_SPEED and not config.paced
+    assert build_config(parser.parse_args(["mission"]), tmp_path / "o2").paced
+    with pytest.raises(SystemExit):
+        parser.parse_args(["mission", "--speed", "fast"])

@@ -40,6 +40,13 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _speed(text: str) -> float:
+    """``--speed``: a positive number, or ``max`` (as fast as the machine keeps up)."""
+    from uavmesh.mission.config import MAX_SPEED
+
+    return MAX_SPEED if text == "max" else _positive_float(text)
+
+
 def _non_negative_float(text: str) -> float:
     try:
         value = float(text)
@@ -63,8 +70,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--uavs", type=int, default=3, metavar="N", help="aircraft (default 3)")
     p.add_argument("--duration", type=_positive_float, default=300.0, metavar="S",
                    help="simulated seconds (default 300)")
-    p.add_argument("--speed", type=_positive_float, default=None, metavar="X",
-                   help=f"simulated seconds per wall second (default {DEFAULT_SPEED:g})")
+    p.add_argument("--speed", type=_speed, default=None, metavar="X|max",
+                   help="the most simulated seconds per wall second; the mission slows down"
+                   f" while the machine falls behind (default {DEFAULT_SPEED:g}; max: as fast"
+                   " as it keeps up)")
+    p.add_argument("--fixed-speed", action="store_true",
+                   help="never slow down (delays then grow with the machine's load)")
     p.add_argument("--policy", default="sac", metavar="NAME|DIR",
                    help=f"planner: {', '.join(policy_names(mission=True))} (default sac: the "
                    "shipped policy, turn-taking) or a trained policy directory")
@@ -100,7 +111,7 @@ def build_config(args: argparse.Namespace, out: Path) -> MissionConfig:
     return MissionConfig(
         uavs=args.uavs, duration_s=args.duration, speed=speed, policy=args.policy,
         preset=args.preset, relay=args.relay, seed=args.seed, out_dir=out, db_url=args.db,
-        realtime=args.realtime, cut_uplink_at_s=args.cut_uplink_at,
+        realtime=args.realtime, paced=not args.fixed_speed, cut_uplink_at_s=args.cut_uplink_at,
         ground_distance_m=args.ground_distance, view="off" if args.quiet else "auto",
     )
 

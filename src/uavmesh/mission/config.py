@@ -15,13 +15,15 @@ from uavmesh.mission.errors import MissionConfigError
 from uavmesh.plan.aircraft import MAX_ROLL_DEG
 from uavmesh.uav.config import DEFAULT_ORIGIN
 
-__all__ = ["MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode"]
+__all__ = ["MAX_SPEED", "MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode"]
 
 ViewMode = Literal["auto", "tty", "plain", "off"]
 
 ROUND_STEPS = 10
 """Steps of one planning round (H, DESIGN §6); a ``RollPlan`` carries exactly this many rolls."""
 MAX_UAVS = 16
+MAX_SPEED = 100.0
+"""The fastest a mission may run (``--speed max``: as fast as the machine keeps up)."""
 
 
 def _positive(name: str, value: float) -> None:
@@ -55,6 +57,9 @@ class MissionConfig:
     out_dir: Path = Path("mission")
     db_url: str | None = None
     realtime: bool = False
+    paced: bool = True
+    """Slow the clock below ``speed`` while the pipeline falls behind (``mission.pace``);
+    False: run at exactly ``speed`` (the delays then describe the host's load)."""
     # -- radio geometry ------------------------------------------------------------------------
     ground_distance_m: float = 2000.0
     """How far south of the map's southern edge (centre) the ground station stands."""
@@ -94,8 +99,8 @@ class MissionConfig:
         if self.duration_s < 5.0:
             raise MissionConfigError(f"duration must be at least 5 s, got {self.duration_s}")
         _positive("speed", self.speed)
-        if self.speed > 100:
-            raise MissionConfigError(f"speed must be at most 100, got {self.speed}")
+        if self.speed > MAX_SPEED:
+            raise MissionConfigError(f"speed must be at most {MAX_SPEED:g}, got {self.speed}")
         if self.realtime and self.speed != 1.0:
             raise MissionConfigError("realtime runs at speed 1; do not give another speed")
         self._check_policy()

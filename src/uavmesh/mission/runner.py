@@ -187,8 +187,8 @@ class Mission:
 
     def _pace_config(self) -> PaceConfig:
         c = self.config
-        if c.realtime:
-            return PaceConfig(max_rate=1.0, min_rate=1.0)
+        if c.realtime or not c.paced:
+            return PaceConfig(max_rate=c.speed, min_rate=c.speed)
         return PaceConfig(max_rate=c.speed, min_rate=min(c.speed, MIN_RATE))
 
     def _lag_of(self, fleet: EmulatedFleet, loop: PlannerLoop, clock: Any) -> Callable[[], float]:

@@ -1,0 +1,87 @@
+"""Closed-loop mission benchmark: the paced clock against a fixed one, idle and loaded.
+
+For 3 and 10 UAVs, ``--duration`` simulated seconds (default 120) at ``--speed`` (default 5),
+on an idle machine and with two busy-loop processes beside it, runs the mission twice: paced
+(the default: the clock slows while the pipeline falls behind) and with ``--fixed-speed``
+(the baseline, measured in the same run). Prints one JSON object per mission: speed
+achieved, wall time, uplink delay p50/p95 (worst aircraft), plans applied, aircraft that left
+the map. ``--quick``: 3 UAVs, 40 simulated s, paced and fixed, idle and loaded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import multiprocessing as mp
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.runner import Mission
+
+
+def _spin() -> None:
+    while True:
+        pass
+
+
+@contextmanager
+def busy_loops(n: int) -> Iterator[None]:
+    """``n`` processes spinning on the CPU for as long as the block runs."""
+    procs = [mp.Process(target=_spin, daemon=True) for _ in range(n)]
+    for p in procs:
+        p.start()
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.terminate()
+            p.join()
+
+
+def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory(prefix="uavmesh-bench-mission-") as tmp:
+        config = MissionConfig(uavs=uavs, duration_s=duration, speed=speed, seed=seed,
+                               out_dir=Path(tmp) / "run", view="off", paced=paced)
+        result = Mission(config).run()
+    summary = result.summary()
+    per_uav = summary["per_uav"].values()
+    p50 = [u["delay_median"] for u in per_uav if u["delay_median"] is not None]
+    p95 = [u["delay_p95"] for u in per_uav if u["delay_p95"] is not None]
+    return {
+        "speed_achieved": round(result.speed_achieved or 0.0, 2), "wall_s": round(result.wall_s, 1),
+        "delay_p50_s": round(max(p50), 2) if p50 else None,
+        "delay_p95_s": round(max(p95), 2) if p95 else None,
+        "plans_sent": summary["plans"]["sent"], "plans_applied": summary["plans"]["applied"],
+        "left_map": sum(1 for u in per_uav if u["left_map_at"] is not None),
+        "information_gain": round(result.information_gain, 4),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="3 UAVs, 40 simulated s")
+    parser.add_argument("--duration", type=float, default=120.0)
+    parser.add_argument("--speed", type=float, default=5.0)
+    parser.add_argument("--seed", type=int, default=5)
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.ERROR)
+    fleets = (3,) if args.quick else (3, 10)
+    duration = 40.0 if args.quick else args.duration
+    for load in (0, 2):
+        for uavs in fleets:
+            for paced in (True, False):
+                with busy_loops(load):
+                    row = fly(uavs, duration, args.speed, paced, args.seed)
+                print(json.dumps({"bench": "mission", "uavs": uavs, "duration_s": duration,
+                                  "speed": args.speed, "busy_loops": load,
+                                  "clock": "paced" if paced else "fixed (baseline)", **row}),
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
