@@ -77,3 +77,12 @@ def test_a_new_late_round_counts_as_a_round_behind_once() -> None:
     assert lag() == 0.0
     late[0] = 1
     assert lag() == 2.0 and lag() == 0.0
+
+
+def test_a_slow_start_begins_at_the_initial_rate_and_grows() -> None:
+    clock = FakeClock(5.0)
+    config = PaceConfig(max_rate=5.0, min_rate=0.5, initial_rate=1.0, period_wall_s=0.0)
+    p = Pacer(clock, config, lambda: 0.0)
+    assert clock.rate == 1.0
+    rates = [p.update() for _ in range(20)]
+    assert rates[0] == pytest.approx(1.15) and rates[-1] == 5.0

@@ -43,6 +43,9 @@ class PaceConfig:
     speed_up_factor: float = 1.15
     period_wall_s: float = 0.25
     """Wall seconds between two looks at the lag."""
+    initial_rate: float | None = None
+    """The rate to start at (a slow start, growing to ``max_rate`` if the machine keeps up);
+    None: ``max_rate``."""
 
     def __post_init__(self) -> None:
         if not 0 < self.min_rate <= self.max_rate:
@@ -52,6 +55,11 @@ class PaceConfig:
             raise ValueError("pace needs 0 <= caught_up_s < behind_s")
         if not (0 < self.slow_factor < 1 < self.speed_up_factor):
             raise ValueError("pace needs slow_factor in (0, 1) and speed_up_factor > 1")
+
+    @property
+    def start_rate(self) -> float:
+        rate = self.max_rate if self.initial_rate is None else self.initial_rate
+        return min(self.max_rate, max(self.min_rate, rate))
 
     @property
     def fixed(self) -> bool:
@@ -85,6 +93,10 @@ class Pacer:
     _sim0: float | None = None
     _last: float = float("-inf")
     _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def __post_init__(self) -> None:
+        if self.clock.rate != self.config.start_rate:
+            self.clock.set_rate(self.config.start_rate)
 
     def update(self) -> float:
         """Look at the lag (when due) and set the rate; returns the rate."""

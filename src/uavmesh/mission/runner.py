@@ -60,6 +60,9 @@ PLUME_THRESHOLD_PPM = 1.0
 """The plume's area is where it exceeds this (the report compares true and estimated areas)."""
 SILENT_S = 5.0
 MIN_RATE = 0.5
+START_RATE = 1.0
+"""A paced mission starts at real time and speeds up while the machine keeps up (slow start:
+the start-up, with every radio registering at once, is the busiest moment)."""
 """The slowest a paced mission runs (x0.5: the pipeline is then far behind anyway)."""
 """An aircraft not heard from for this long (simulated) shows as silent."""
 
@@ -189,7 +192,8 @@ class Mission:
         c = self.config
         if c.realtime or not c.paced:
             return PaceConfig(max_rate=c.speed, min_rate=c.speed)
-        return PaceConfig(max_rate=c.speed, min_rate=min(c.speed, MIN_RATE))
+        return PaceConfig(max_rate=c.speed, min_rate=min(c.speed, MIN_RATE),
+                          initial_rate=min(c.speed, START_RATE))
 
     def _lag_of(self, fleet: EmulatedFleet, loop: PlannerLoop, clock: Any) -> Callable[[], float]:
         """Simulated seconds the mission is behind: the oldest sample still waiting on board
