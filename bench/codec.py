@@ -21,7 +21,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from uavmesh.codec import HEADER_SIZE, compile_layout
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 DATA_HEADER = struct.Struct("<BBd")
 
@@ -71,25 +71,25 @@ def emit(name: str, value: float, unit: str, baseline: str, baseline_value: floa
     )
 
 
-def build_messages(store: Any) -> dict[str, Any]:
-    header = store.types["std_msgs/msg/Header"]
-    stamp = store.types["builtin_interfaces/msg/Time"]
+def build_messages(typestore: Any) -> dict[str, Any]:
+    header = typestore.types["std_msgs/msg/Header"]
+    stamp = typestore.types["builtin_interfaces/msg/Time"]
     hdr = header(stamp(1_400_000_000, 250_000_000), "gps")
-    fix = store.types["sensor_msgs/msg/NavSatFix"](
+    fix = typestore.types["sensor_msgs/msg/NavSatFix"](
         hdr,
-        store.types["sensor_msgs/msg/NavSatStatus"](0, 1),
+        typestore.types["sensor_msgs/msg/NavSatStatus"](0, 1),
         47.3769,
         8.5417,
         408.2,
         np.array([1.2, 0, 0, 0, 1.2, 0, 0, 0, 3.5]),
         2,
     )
-    pth = store.types["environ_msgs/msg/Pth"](hdr, 17, 1013.25, 21.5, 40.0)
+    pth = typestore.types["environ_msgs/msg/Pth"](hdr, 17, 1013.25, 21.5, 40.0)
     return {"sensor_msgs/msg/NavSatFix": fix, "environ_msgs/msg/Pth": pth}
 
 
-def bench_uavmesh(store: Any, type_name: str, msg: Any, seconds: float) -> dict[str, float]:
-    layout = compile_layout(store, type_name)
+def bench_uavmesh(typestore: Any, type_name: str, msg: Any, seconds: float) -> dict[str, float]:
+    layout = compile_layout(typestore, type_name)
     gps = 1_400_000_000.25
 
     def encode() -> bytes:
@@ -104,12 +104,12 @@ def bench_uavmesh(store: Any, type_name: str, msg: Any, seconds: float) -> dict[
     return {"bytes": len(frame), "encode": rate(encode, seconds), "decode": rate(decode, seconds)}
 
 
-def bench_cdr(store: Any, type_name: str, msg: Any, seconds: float) -> dict[str, float]:
-    data = store.serialize_cdr(msg, type_name)
+def bench_cdr(typestore: Any, type_name: str, msg: Any, seconds: float) -> dict[str, float]:
+    data = typestore.serialize_cdr(msg, type_name)
     return {
         "bytes": len(data),
-        "encode": rate(lambda: store.serialize_cdr(msg, type_name), seconds),
-        "decode": rate(lambda: store.deserialize_cdr(data, type_name), seconds),
+        "encode": rate(lambda: typestore.serialize_cdr(msg, type_name), seconds),
+        "decode": rate(lambda: typestore.deserialize_cdr(data, type_name), seconds),
     }
 
 
@@ -149,8 +149,8 @@ def report(label: str, ours: dict[str, float], other: dict[str, float], baseline
     emit(f"{label}.decode", ours["decode"], "msg/s", baseline, other["decode"])
 
 
-def bench_unpack_many(store: Any, msg: Any, rows: int, seconds: float) -> None:
-    layout = compile_layout(store, "environ_msgs/msg/Pth")
+def bench_unpack_many(typestore: Any, msg: Any, rows: int, seconds: float) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
     payloads = [layout.pack(msg)] * rows
     start = time.perf_counter()
     loops = 0
@@ -167,16 +167,16 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="short run (well under 20 s)")
     args = parser.parse_args()
     seconds = 0.3 if args.quick else 2.0
-    store = load_store()
-    messages = build_messages(store)
+    typestore = load_typestore()
+    messages = build_messages(typestore)
     gps = 1_400_000_000.25
     for label, type_name in (
         ("navsatfix", "sensor_msgs/msg/NavSatFix"),
         ("pth", "environ_msgs/msg/Pth"),
     ):
         msg = messages[type_name]
-        ours = bench_uavmesh(store, type_name, msg, seconds)
-        report(label, ours, bench_cdr(store, type_name, msg, seconds), "rosbags CDR")
+        ours = bench_uavmesh(typestore, type_name, msg, seconds)
+        report(label, ours, bench_cdr(typestore, type_name, msg, seconds), "rosbags CDR")
         if label == "navsatfix":
             make = lambda: mavlink2.MAVLink_global_position_int_message(  # noqa: E731
                 1000, 473769000, 85417000, 408200, 50000, 120, -30, 5, 9000
@@ -187,7 +187,7 @@ def main() -> None:
                 bench_mavlink(mavlink2, make, seconds),
                 "MAVLink v2 GLOBAL_POSITION_INT (less content: no covariance)",
             )
-            posint = bench_uavmesh_posint(store, seconds)
+            posint = bench_uavmesh_posint(typestore, seconds)
             report(
                 "position_int_content",
                 posint,
@@ -212,11 +212,11 @@ def main() -> None:
                         "MAVLink v2 custom PTH dialect (same content, mavgen)",
                     )
     bench_unpack_many(
-        store, messages["environ_msgs/msg/Pth"], 10_000 if args.quick else 100_000, seconds
+        typestore, messages["environ_msgs/msg/Pth"], 10_000 if args.quick else 100_000, seconds
     )
 
 
-def bench_uavmesh_posint(store: Any, seconds: float) -> dict[str, float]:
+def bench_uavmesh_posint(typestore: Any, seconds: float) -> dict[str, float]:
     """A uavmesh type with exactly GLOBAL_POSITION_INT's fields, for a like-for-like frame size."""
     from rosbags.typesys import get_types_from_msg
 
@@ -225,13 +225,13 @@ def bench_uavmesh_posint(store: Any, seconds: float) -> dict[str, float]:
         "int16 vx\nint16 vy\nint16 vz\nuint16 hdg\n"
     )
     name = "bench_msgs/msg/PositionInt"
-    if name not in store.fielddefs:
-        store.register(get_types_from_msg(text, name))
-    header = store.types["std_msgs/msg/Header"](
-        store.types["builtin_interfaces/msg/Time"](1, 0), ""
+    if name not in typestore.fielddefs:
+        typestore.register(get_types_from_msg(text, name))
+    header = typestore.types["std_msgs/msg/Header"](
+        typestore.types["builtin_interfaces/msg/Time"](1, 0), ""
     )
-    msg = store.types[name](header, 473769000, 85417000, 408200, 50000, 120, -30, 5, 9000)
-    return bench_uavmesh(store, name, msg, seconds)
+    msg = typestore.types[name](header, 473769000, 85417000, 408200, 50000, 120, -30, 5, 9000)
+    return bench_uavmesh(typestore, name, msg, seconds)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from uavmesh.ground.replay import replay_capture
 from uavmesh.ground.store import open_store
 from uavmesh.ground.testing import TempPostgres, find_bindir
 from uavmesh.link import DataFrame, HostnameFrame, SpecFrame
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 UAVS = 3
 SOURCES = [0x0013A20040000000 + n for n in range(1, UAVS + 1)]
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
     frames, single_frames = (20_000, 300) if args.quick else (200_000, 3_000)
-    typestore = load_store()
+    typestore = load_typestore()
     with tempfile.TemporaryDirectory(prefix="uavmesh-bench-") as tmp:
         root = Path(tmp)
         big, small = root / "big.jsonl", root / "small.jsonl"

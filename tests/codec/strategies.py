@@ -53,18 +53,18 @@ def base_value(base: str) -> st.SearchStrategy[Any]:
     return st.one_of(st.sampled_from([low, high, 0]), st.integers(low, high))
 
 
-def field_value(store: Typestore, desc: tuple[Any, Any]) -> st.SearchStrategy[Any]:
+def field_value(typestore: Typestore, desc: tuple[Any, Any]) -> st.SearchStrategy[Any]:
     node, detail = desc
     if node == Nodetype.BASE:
         return base_value(detail[0])
     if node == Nodetype.NAME:
-        return message(store, detail)
+        return message(typestore, detail)
     (inner_node, inner_detail), length = detail
     if node == Nodetype.ARRAY:
         sizes = st.just(length)
     else:
         sizes = st.integers(0, min(length, 3) if length else 3)
-    element = field_value(store, (inner_node, inner_detail))
+    element = field_value(typestore, (inner_node, inner_detail))
     as_numpy = inner_node == Nodetype.BASE and inner_detail[0] in NUMPY
     return sizes.flatmap(
         lambda n: st.lists(element, min_size=n, max_size=n).map(
@@ -73,9 +73,9 @@ def field_value(store: Typestore, desc: tuple[Any, Any]) -> st.SearchStrategy[An
     )
 
 
-def message(store: Typestore, type_name: str) -> st.SearchStrategy[Any]:
-    cls = store.types[type_name]
-    fields = store.fielddefs[type_name][1]
+def message(typestore: Typestore, type_name: str) -> st.SearchStrategy[Any]:
+    cls = typestore.types[type_name]
+    fields = typestore.fielddefs[type_name][1]
     return st.deferred(
-        lambda: st.fixed_dictionaries({name: field_value(store, desc) for name, desc in fields})
+        lambda: st.fixed_dictionaries({name: field_value(typestore, desc) for name, desc in fields})
     ).map(lambda kwargs: cls(**kwargs))

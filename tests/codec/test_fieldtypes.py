@@ -8,16 +8,16 @@ from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
 from uavmesh.codec import field_default, primitive_default, primitive_dtype
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 
 @pytest.fixture(scope="module")
-def store() -> Typestore:
-    return load_store()
+def typestore() -> Typestore:
+    return load_typestore()
 
 
-def fields_of(store: Typestore, type_name: str) -> dict[str, Any]:
-    return dict(store.fielddefs[type_name][1])
+def fields_of(typestore: Typestore, type_name: str) -> dict[str, Any]:
+    return dict(typestore.fielddefs[type_name][1])
 
 
 @pytest.mark.parametrize(
@@ -30,9 +30,9 @@ def test_primitive_defaults(base: str, default: object) -> None:
     assert value == default and type(value) is type(default)
 
 
-def test_primitive_dtypes_only_for_arrays_of_fixed_size_primitives(store: Typestore) -> None:
-    pose = fields_of(store, "geometry_msgs/msg/PoseWithCovariance")
-    joints = fields_of(store, "sensor_msgs/msg/JointState")
+def test_primitive_dtypes_only_for_arrays_of_fixed_size_primitives(typestore: Typestore) -> None:
+    pose = fields_of(typestore, "geometry_msgs/msg/PoseWithCovariance")
+    joints = fields_of(typestore, "sensor_msgs/msg/JointState")
     assert primitive_dtype(pose["covariance"]) == "<f8"
     assert primitive_dtype(joints["position"]) == "<f8"
     assert primitive_dtype(joints["name"]) is None  # strings
@@ -40,32 +40,33 @@ def test_primitive_dtypes_only_for_arrays_of_fixed_size_primitives(store: Typest
     assert primitive_dtype((Nodetype.BASE, ("float32", 0))) is None  # not an array
 
 
-def test_a_nested_message_defaults_every_field(store: Typestore) -> None:
-    value = field_default(store, (Nodetype.NAME, "geometry_msgs/msg/PoseWithCovariance"))
-    assert isinstance(value, store.types["geometry_msgs/msg/PoseWithCovariance"])
+def test_a_nested_message_defaults_every_field(typestore: Typestore) -> None:
+    value = field_default(typestore, (Nodetype.NAME, "geometry_msgs/msg/PoseWithCovariance"))
+    assert isinstance(value, typestore.types["geometry_msgs/msg/PoseWithCovariance"])
     assert value.pose.position.x == 0.0 and value.pose.orientation.w == 0.0
     assert value.covariance.dtype == np.dtype("<f8") and value.covariance.shape == (36,)
     assert not value.covariance.any()
 
 
-def test_sequences_default_empty(store: Typestore) -> None:
-    joints = fields_of(store, "sensor_msgs/msg/JointState")
-    status = fields_of(store, "diagnostic_msgs/msg/DiagnosticStatus")
-    position = field_default(store, joints["position"])
+def test_sequences_default_empty(typestore: Typestore) -> None:
+    joints = fields_of(typestore, "sensor_msgs/msg/JointState")
+    status = fields_of(typestore, "diagnostic_msgs/msg/DiagnosticStatus")
+    position = field_default(typestore, joints["position"])
     assert isinstance(position, np.ndarray) and position.shape == (0,)
-    assert field_default(store, joints["name"]) == []
-    assert field_default(store, status["values"]) == []
+    assert field_default(typestore, joints["name"]) == []
+    assert field_default(typestore, status["values"]) == []
 
 
-def test_arrays_of_strings_and_messages_are_lists_of_defaults(store: Typestore) -> None:
+def test_arrays_of_strings_and_messages_are_lists_of_defaults(typestore: Typestore) -> None:
     strings = (Nodetype.ARRAY, ((Nodetype.BASE, ("string", 0)), 3))
-    assert field_default(store, strings) == ["", "", ""]
-    points = field_default(store, (Nodetype.ARRAY, ((Nodetype.NAME, "geometry_msgs/msg/Point"), 2)))
+    assert field_default(typestore, strings) == ["", "", ""]
+    point_array = (Nodetype.ARRAY, ((Nodetype.NAME, "geometry_msgs/msg/Point"), 2))
+    points = field_default(typestore, point_array)
     assert [p.x for p in points] == [0.0, 0.0] and points[0] is not points[1]
 
 
-def test_every_default_is_fresh(store: Typestore) -> None:
-    desc = fields_of(store, "geometry_msgs/msg/PoseWithCovariance")["covariance"]
-    first, second = field_default(store, desc), field_default(store, desc)
+def test_every_default_is_fresh(typestore: Typestore) -> None:
+    desc = fields_of(typestore, "geometry_msgs/msg/PoseWithCovariance")["covariance"]
+    first, second = field_default(typestore, desc), field_default(typestore, desc)
     first[0] = 1.0
     assert second[0] == 0.0

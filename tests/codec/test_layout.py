@@ -8,14 +8,14 @@ import pytest
 from rosbags.typesys.store import Typestore
 
 from uavmesh.codec import HEADER_SIZE, CodecError, PackError, PayloadSizeError, compile_layout
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 COV = [f"position_covariance[{i}]" for i in range(9)]
 
 
 @pytest.fixture(scope="module")
-def store() -> Typestore:
-    return load_store()
+def typestore() -> Typestore:
+    return load_typestore()
 
 
 def expected_digest(type_name: str, fields: list[str], fmt: str) -> str:
@@ -23,8 +23,8 @@ def expected_digest(type_name: str, fields: list[str], fmt: str) -> str:
     return hashlib.sha256(text.encode()).digest()[:4].hex()
 
 
-def test_navsatfix(store: Typestore) -> None:
-    layout = compile_layout(store, "sensor_msgs/msg/NavSatFix")
+def test_navsatfix(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/NavSatFix")
     assert layout.fmt == "<bH" + "d" * 12 + "B"
     assert layout.fields == (
         "status.status",
@@ -41,8 +41,8 @@ def test_navsatfix(store: Typestore) -> None:
     assert layout.digest_hex == expected_digest(layout.type, list(layout.fields), layout.fmt)
 
 
-def test_imu_fits_256(store: Typestore) -> None:
-    layout = compile_layout(store, "sensor_msgs/msg/Imu")
+def test_imu_fits_256(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/Imu")
     # 4 + 9 + 3 + 9 + 3 + 9 = 37 float64 = 296 bytes > 246-byte budget: 30 fit.
     assert layout.fmt == "<" + "d" * 30
     assert layout.size == 240
@@ -52,8 +52,8 @@ def test_imu_fits_256(store: Typestore) -> None:
     assert layout.dropped[1:] == tuple(f"linear_acceleration_covariance[{i}]" for i in range(2, 9))
 
 
-def test_imu_truncated_for_xbee3(store: Typestore) -> None:
-    layout = compile_layout(store, "sensor_msgs/msg/Imu", max_payload=73)
+def test_imu_truncated_for_xbee3(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/Imu", max_payload=73)
     assert layout.size <= 73 - HEADER_SIZE
     assert layout.size == 56  # 7 float64; an 8th would need 64 > 63
     assert layout.fields == (
@@ -68,16 +68,16 @@ def test_imu_truncated_for_xbee3(store: Typestore) -> None:
     assert layout.truncated
 
 
-def test_truncation_stops_at_last_whole_field(store: Typestore) -> None:
+def test_truncation_stops_at_last_whole_field(typestore: Typestore) -> None:
     # NavSatFix: b H d... ; budget 73-10-8 (signed) = 55 -> 3 + 6*8 = 51, next d would make 59.
-    layout = compile_layout(store, "sensor_msgs/msg/NavSatFix", max_payload=73, trailer=8)
+    layout = compile_layout(typestore, "sensor_msgs/msg/NavSatFix", max_payload=73, trailer=8)
     assert layout.size == 51
     assert layout.fields[-1] == "position_covariance[2]"
     assert "position_covariance_type" in layout.dropped
 
 
-def test_time_reference(store: Typestore) -> None:
-    layout = compile_layout(store, "sensor_msgs/msg/TimeReference")
+def test_time_reference(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/TimeReference")
     assert layout.fmt == "<iI"
     assert layout.fields == ("time_ref.sec", "time_ref.nanosec")
     assert layout.dropped == ("header.frame_id", "source")
@@ -92,20 +92,20 @@ def test_time_reference(store: Typestore) -> None:
     ],
 )
 def test_bundled_layouts(
-    store: Typestore, type_name: str, fmt: str, fields: tuple[str, ...]
+    typestore: Typestore, type_name: str, fmt: str, fields: tuple[str, ...]
 ) -> None:
-    layout = compile_layout(store, type_name)
+    layout = compile_layout(typestore, type_name)
     assert (layout.fmt, layout.fields) == (fmt, fields)
     assert layout.size == struct.calcsize(fmt)
     assert layout.digest_hex == expected_digest(type_name, list(fields), fmt)
     assert len(layout.digest) == 4
 
 
-def test_pth_digest_is_pinned(store: Typestore) -> None:
+def test_pth_digest_is_pinned(typestore: Typestore) -> None:
     # Both ends compute it; pinning catches an accidental change of the canonical text.
     text = "environ_msgs/msg/Pth\nserial H\npressure f\ntemperature f\nhumidity f"
     assert (
-        compile_layout(store, "environ_msgs/msg/Pth").digest
+        compile_layout(typestore, "environ_msgs/msg/Pth").digest
         == hashlib.sha256(text.encode()).digest()[:4]
     )
 
@@ -116,7 +116,7 @@ def test_nested_header_is_not_elided(tmp_path: Path) -> None:
         "int8 first\nstd_msgs/Header header\nstd_msgs/Header other\nstring[2] names\nint16[] dyn\n"
         "int16[<=4] bounded\nstring<=8 label\nbool[2] flags\n"
     )
-    layout = compile_layout(load_store([tmp_path]), "lab_msgs/msg/Pair")
+    layout = compile_layout(load_typestore([tmp_path]), "lab_msgs/msg/Pair")
     assert layout.fields == (
         "first",
         "other.stamp.sec",
@@ -139,27 +139,28 @@ def test_nested_header_is_not_elided(tmp_path: Path) -> None:
 def test_dont_transmit_constant(tmp_path: Path) -> None:
     (tmp_path / "lab_msgs" / "msg").mkdir(parents=True)
     (tmp_path / "lab_msgs" / "msg" / "Secret.msg").write_text("uint8 DONT_TRANSMIT=0\nfloat32 x\n")
-    layout = compile_layout(load_store([tmp_path]), "lab_msgs/msg/Secret")
+    layout = compile_layout(load_typestore([tmp_path]), "lab_msgs/msg/Secret")
     assert not layout.transmit
     assert layout.fields == ("x",)
 
 
-def test_empty_after_dropping_is_not_transmitted(store: Typestore) -> None:
-    layout = compile_layout(store, "std_msgs/msg/String")
+def test_empty_after_dropping_is_not_transmitted(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "std_msgs/msg/String")
     assert layout.size == 0 and layout.fields == () and not layout.transmit
     assert layout.dropped == ("data",)
 
 
-def test_budget_too_small_is_an_error(store: Typestore) -> None:
+def test_budget_too_small_is_an_error(typestore: Typestore) -> None:
     with pytest.raises(CodecError, match="no room"):
-        compile_layout(store, "environ_msgs/msg/Pth", max_payload=9)
+        compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=9)
 
 
-def test_pack_unpack_rebuilds_header_from_gps_time(store: Typestore) -> None:
-    layout = compile_layout(store, "environ_msgs/msg/Pth")
-    header = store.types["std_msgs/msg/Header"]
-    stamp = store.types["builtin_interfaces/msg/Time"]
-    msg = store.types["environ_msgs/msg/Pth"](header(stamp(7, 8), "probe"), 42, 1013.25, -5.5, 61.0)
+def test_pack_unpack_rebuilds_header_from_gps_time(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    header = typestore.types["std_msgs/msg/Header"]
+    stamp = typestore.types["builtin_interfaces/msg/Time"]
+    pth = typestore.types["environ_msgs/msg/Pth"]
+    msg = pth(header(stamp(7, 8), "probe"), 42, 1013.25, -5.5, 61.0)
     payload = layout.pack(msg)
     assert payload == struct.pack("<Hfff", 42, 1013.25, -5.5, 61.0)
     back = layout.unpack(payload, gps_time=1_400_000_000.25)
@@ -179,8 +180,8 @@ def test_pack_unpack_rebuilds_header_from_gps_time(store: Typestore) -> None:
     }
 
 
-def test_unpack_truncated_fills_defaults(store: Typestore) -> None:
-    layout = compile_layout(store, "sensor_msgs/msg/Imu", max_payload=73)
+def test_unpack_truncated_fills_defaults(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/Imu", max_payload=73)
     payload = struct.pack(layout.fmt, *range(1, 8))
     msg = layout.unpack(payload)
     assert msg.orientation.w == 4.0
@@ -189,8 +190,8 @@ def test_unpack_truncated_fills_defaults(store: Typestore) -> None:
     assert msg.orientation_covariance.dtype == np.float64
 
 
-def test_wrong_payload_length_says_expected_and_got(store: Typestore) -> None:
-    layout = compile_layout(store, "environ_msgs/msg/Pth")
+def test_wrong_payload_length_says_expected_and_got(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
     with pytest.raises(PayloadSizeError, match="payload of 13 bytes, expected 14"):
         layout.unpack(b"\0" * 13)
     with pytest.raises(PayloadSizeError):
@@ -199,18 +200,18 @@ def test_wrong_payload_length_says_expected_and_got(store: Typestore) -> None:
         layout.unpack_many(b"\0" * 15)
 
 
-def test_pack_out_of_range_names_field(store: Typestore) -> None:
-    layout = compile_layout(store, "environ_msgs/msg/Gas")
-    header = store.types["std_msgs/msg/Header"](
-        store.types["builtin_interfaces/msg/Time"](0, 0), ""
+def test_pack_out_of_range_names_field(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Gas")
+    header = typestore.types["std_msgs/msg/Header"](
+        typestore.types["builtin_interfaces/msg/Time"](0, 0), ""
     )
-    msg = store.types["environ_msgs/msg/Gas"](header, 300, 1.0)
+    msg = typestore.types["environ_msgs/msg/Gas"](header, 300, 1.0)
     with pytest.raises(PackError, match="sensor_id = 300"):
         layout.pack(msg)
 
 
-def test_unpack_many_structured_array(store: Typestore) -> None:
-    layout = compile_layout(store, "environ_msgs/msg/Pth")
+def test_unpack_many_structured_array(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
     rows = [struct.pack("<Hfff", i, 1000.0 + i, 20.0, 50.0) for i in range(5)]
     table = layout.unpack_many(rows)
     assert table.dtype.names == layout.fields

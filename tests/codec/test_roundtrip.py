@@ -1,4 +1,4 @@
-"""pack -> unpack round trips, bit-exact, for every transmittable type in the store."""
+"""pack -> unpack round trips, bit-exact, for every transmittable type in the typestore."""
 
 from __future__ import annotations
 
@@ -12,14 +12,14 @@ from rosbags.typesys.store import Typestore
 
 from tests.codec.strategies import message
 from uavmesh.codec import Layout, compile_layout
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
-STORE = load_store()
-LAYOUTS = {name: compile_layout(STORE, name) for name in sorted(STORE.fielddefs)}
+TYPESTORE = load_typestore()
+LAYOUTS = {name: compile_layout(TYPESTORE, name) for name in sorted(TYPESTORE.fielddefs)}
 TRANSMITTABLE = [name for name, layout in LAYOUTS.items() if layout.transmit]
 
 
-def test_store_has_many_transmittable_types() -> None:
+def test_typestore_has_many_transmittable_types() -> None:
     assert len(TRANSMITTABLE) > 50
     assert "environ_msgs/msg/Pth" in TRANSMITTABLE
 
@@ -28,7 +28,7 @@ def bits(code: str, value: Any) -> bytes:
     return struct.pack("<" + code, value)
 
 
-def check_roundtrip(store: Typestore, layout: Layout, msg: Any, gps_time: float) -> None:
+def check_roundtrip(typestore: Typestore, layout: Layout, msg: Any, gps_time: float) -> None:
     payload = layout.pack(msg)
     assert len(payload) == layout.size
     back = layout.unpack(payload, gps_time=gps_time)
@@ -48,13 +48,13 @@ def check_roundtrip(store: Typestore, layout: Layout, msg: Any, gps_time: float)
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data(), gps_time=st.floats(0, 2e9))
 def test_roundtrip_every_type(type_name: str, data: st.DataObject, gps_time: float) -> None:
-    msg = data.draw(message(STORE, type_name))
-    check_roundtrip(STORE, LAYOUTS[type_name], msg, gps_time)
+    msg = data.draw(message(TYPESTORE, type_name))
+    check_roundtrip(TYPESTORE, LAYOUTS[type_name], msg, gps_time)
 
 
 @pytest.mark.parametrize("max_payload", [73, 100])
 @settings(max_examples=30, deadline=None)
 @given(data=st.data())
 def test_roundtrip_truncated_imu(max_payload: int, data: st.DataObject) -> None:
-    layout = compile_layout(STORE, "sensor_msgs/msg/Imu", max_payload=max_payload)
-    check_roundtrip(STORE, layout, data.draw(message(STORE, "sensor_msgs/msg/Imu")), 12.5)
+    layout = compile_layout(TYPESTORE, "sensor_msgs/msg/Imu", max_payload=max_payload)
+    check_roundtrip(TYPESTORE, layout, data.draw(message(TYPESTORE, "sensor_msgs/msg/Imu")), 12.5)

@@ -11,12 +11,12 @@ import pytest
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground.store import Store, open_store
 from uavmesh.ground.testing import TempPostgres, find_bindir
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 
 @pytest.fixture(scope="session")
 def typestore() -> Any:
-    return load_store()
+    return load_typestore()
 
 
 @pytest.fixture(scope="session")

@@ -15,7 +15,7 @@ from uavmesh.codec import compile_layout
 from uavmesh.ground import Commit, open_store
 from uavmesh.ground.replay import make_ingestor
 from uavmesh.link import DataFrame, HostnameFrame, SpecFrame
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 UAV = 0x0013A20040000001
 
@@ -26,7 +26,7 @@ def report(commit: Commit) -> None:
 
 
 def main(url: str) -> None:
-    typestore = load_store()
+    typestore = load_typestore()
     layout = compile_layout(typestore, "environ_msgs/msg/Pth")
     clock = ManualClock(0.0)
     with open_store(url) as store:

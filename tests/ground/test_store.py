@@ -15,7 +15,7 @@ from uavmesh.ground import LinkEvent, Row, Sample, open_store
 from uavmesh.ground.errors import StoreError, StoreMissingError, StoreUrlError
 from uavmesh.ground.store import Store, parse_url
 from uavmesh.ground.store.tables import MAX_IDENTIFIER, TableSpec
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 from .helpers import pth_sample, pth_series, write_msg_dir
 
@@ -23,7 +23,7 @@ from .helpers import pth_sample, pth_series, write_msg_dir
 @pytest.fixture(scope="module")
 def all_types(tmp_path_factory: pytest.TempPathFactory) -> Layout:
     root = write_msg_dir(tmp_path_factory.mktemp("msgs"))
-    return compile_layout(load_store([root]), "test_msgs/msg/AllTypes")
+    return compile_layout(load_typestore([root]), "test_msgs/msg/AllTypes")
 
 
 EXTREMES: dict[str, Any] = {

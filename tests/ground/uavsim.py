@@ -1,4 +1,4 @@
-"""A minimal UAV for station tests: link's UavSession (uplink) and GroundSession (downlink)
+"""A minimal UAV for station tests: link's SenderSession (uplink) and ReceiverSession (downlink)
 on a radio transport (loopback or an emulated XBee), pumped by the test."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from typing import Any
 from uavmesh.clock import SystemClock
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.link.endpoint import LinkEndpoint
-from uavmesh.link.ground_session import GroundSession
-from uavmesh.link.ground_session import Sample as LinkSample
-from uavmesh.link.uav_session import Backoff, UavSession
+from uavmesh.link.receiver import ReceiverSession
+from uavmesh.link.receiver import Sample as LinkSample
+from uavmesh.link.sender import Backoff, SenderSession
 from uavmesh.radio import LoopbackNetwork, Transport
 
 FAST = Backoff(base=0.02, factor=2.0, cap=0.1, jitter=0.0)
@@ -28,9 +28,9 @@ class SimUav:
         self.ground = ground
         self.typestore = typestore
         address = int(transport.address)
-        self.session = UavSession(hostname, SystemClock(), max_payload=transport.max_payload,
+        self.session = SenderSession(hostname, SystemClock(), max_payload=transport.max_payload,
                                   address=address, peer=ground, backoff=FAST)
-        self.downlink = GroundSession(typestore, SystemClock(), max_payload=transport.max_payload,
+        self.downlink = ReceiverSession(typestore, SystemClock(), max_payload=transport.max_payload,
                                       address=address)
         self.endpoint = LinkEndpoint(self.downlink)
         self.endpoint.add_sender(ground, self.session)

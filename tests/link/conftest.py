@@ -4,9 +4,9 @@ from typing import Any
 
 import pytest
 
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 
 @pytest.fixture(scope="session")
-def store() -> Any:
-    return load_store()
+def typestore() -> Any:
+    return load_typestore()

@@ -19,11 +19,11 @@ from uavmesh.clock import ManualClock
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.link import (
     DataFrame,
-    GroundSession,
     LinkEndpoint,
+    ReceiverSession,
     Sample,
+    SenderSession,
     Signer,
-    UavSession,
     decode,
 )
 
@@ -133,7 +133,7 @@ class LinkSim:
 
     def __init__(
         self,
-        store: Any,
+        typestore: Any,
         channel: LossyChannel,
         *,
         sensors: tuple[SensorSpec, ...] = DEFAULT_SENSORS,
@@ -142,7 +142,7 @@ class LinkSim:
         replay_window: float = 60.0,
         seed: int = 1,
     ) -> None:
-        self.store = store
+        self.typestore = typestore
         self.channel = channel
         self.clock = ManualClock()
         self.signer = signer
@@ -151,7 +151,7 @@ class LinkSim:
         self.replay_window = replay_window
         self._rng = random.Random(seed)
         self.trailer = 8 if signer else 0
-        self.layouts = {s.topic: compile_layout(store, s.type_name, 256, self.trailer)
+        self.layouts = {s.topic: compile_layout(typestore, s.type_name, 256, self.trailer)
                         for s in (*sensors, *([downlink] if downlink else []))}
         self.uplink_samples: list[Sample] = []
         self.downlink_samples: list[Sample] = []
@@ -165,24 +165,24 @@ class LinkSim:
 
     # -- nodes -------------------------------------------------------------------------
 
-    def _uav_node(self) -> tuple[LinkEndpoint, UavSession]:
-        uplink = UavSession("uav1", self.clock, signer=self.signer, address=UAV, peer=GROUND,
+    def _uav_node(self) -> tuple[LinkEndpoint, SenderSession]:
+        uplink = SenderSession("uav1", self.clock, signer=self.signer, address=UAV, peer=GROUND,
                             seed=7)
         for spec in self.sensors:
             uplink.add_sensor(spec.topic, self.layouts[spec.topic])
-        receiver = GroundSession(self.store, self.clock, signer=self.signer, address=UAV,
+        receiver = ReceiverSession(self.typestore, self.clock, signer=self.signer, address=UAV,
                                  replay_window=self.replay_window)
         node = LinkEndpoint(receiver, signer=self.signer)
         node.add_sender(GROUND, uplink)
         return node, uplink
 
-    def _ground_node(self) -> tuple[LinkEndpoint, GroundSession, UavSession | None]:
-        receiver = GroundSession(self.store, self.clock, signer=self.signer, address=GROUND,
+    def _ground_node(self) -> tuple[LinkEndpoint, ReceiverSession, SenderSession | None]:
+        receiver = ReceiverSession(self.typestore, self.clock, signer=self.signer, address=GROUND,
                                  replay_window=self.replay_window)
         node = LinkEndpoint(receiver, signer=self.signer)
         down = None
         if self.downlink is not None:
-            down = UavSession("ground", self.clock, signer=self.signer, address=GROUND, peer=UAV,
+            down = SenderSession("ground", self.clock, signer=self.signer, address=GROUND, peer=UAV,
                               seed=11)
             down.add_sensor(self.downlink.topic, self.layouts[self.downlink.topic])
             node.add_sender(UAV, down)
@@ -242,7 +242,7 @@ class LinkSim:
             self._next_plan += 1 / self.downlink.rate
             self._emit(self.down, self.downlink.topic, GROUND, UAV, now)
 
-    def _emit(self, sender: UavSession, topic: str, src: int, dst: int, now: float) -> None:
+    def _emit(self, sender: SenderSession, topic: str, src: int, dst: int, now: float) -> None:
         code = sender.code_for(topic)
         assert code is not None
         payload = random_payload(self._rng, self.layouts[topic])

@@ -49,9 +49,9 @@ def check_payloads(sim: LinkSim) -> None:
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_thirty_percent_loss_all_acked_and_counts_exact(store: Any, seed: int) -> None:
+def test_thirty_percent_loss_all_acked_and_counts_exact(typestore: Any, seed: int) -> None:
     channel = LossyChannel(seed=seed, loss=0.3, duplicate=0.05)
-    sim = LinkSim(store, channel)
+    sim = LinkSim(typestore, channel)
     sim.run(60.0)
     sim.drain()
     assert sim.uav.all_acked and sim.all_acked_at is not None and sim.all_acked_at < 20
@@ -67,8 +67,8 @@ def test_thirty_percent_loss_all_acked_and_counts_exact(store: Any, seed: int) -
     assert uav.spec_sends < 30 and uav.data_sent > 1500
 
 
-def test_ground_restart_mid_stream_recovers_by_itself(store: Any) -> None:
-    sim = LinkSim(store, LossyChannel(seed=11, loss=0.3, duplicate=0.05))
+def test_ground_restart_mid_stream_recovers_by_itself(typestore: Any) -> None:
+    sim = LinkSim(typestore, LossyChannel(seed=11, loss=0.3, duplicate=0.05))
     sim.run(30.0)
     assert sim.uav.all_acked
     before = len(sim.uplink_samples)
@@ -90,8 +90,8 @@ def test_ground_restart_mid_stream_recovers_by_itself(store: Any) -> None:
     check_payloads(sim)
 
 
-def test_uav_restart_recovers_without_spurious_drops(store: Any) -> None:
-    sim = LinkSim(store, LossyChannel(seed=5, loss=0.0, duplicate=0.0))
+def test_uav_restart_recovers_without_spurious_drops(typestore: Any) -> None:
+    sim = LinkSim(typestore, LossyChannel(seed=5, loss=0.0, duplicate=0.0))
     sim.run(20.0)
     before = {c: s.samples for c, s in sim.ground.stats()[UAV].codes.items()}
     sim.generating = False
@@ -107,10 +107,10 @@ def test_uav_restart_recovers_without_spurious_drops(store: Any) -> None:
 
 
 @pytest.mark.parametrize("loss", [0.0, 0.3])
-def test_downlink_both_roles_on_one_channel(store: Any, loss: float) -> None:
+def test_downlink_both_roles_on_one_channel(typestore: Any, loss: float) -> None:
     """The ground registers its own plan code with the UAV; plans flow the other way."""
     plan = SensorSpec("plan", "uavmesh_msgs/msg/RollPlan", 2.0)
-    sim = LinkSim(store, LossyChannel(seed=99, loss=loss, duplicate=0.05), downlink=plan)
+    sim = LinkSim(typestore, LossyChannel(seed=99, loss=loss, duplicate=0.05), downlink=plan)
     sim.run(60.0)
     sim.drain()
     assert sim.down is not None and sim.down.all_acked and sim.uav.all_acked
@@ -126,11 +126,11 @@ def test_downlink_both_roles_on_one_channel(store: Any, loss: float) -> None:
     assert len(msg.roll) == 10
 
 
-def test_signed_mode_rejects_forged_tampered_replayed_accepts_genuine(store: Any) -> None:
+def test_signed_mode_rejects_forged_tampered_replayed_accepts_genuine(typestore: Any) -> None:
     key = bytes(range(32))
     signer = Signer(key)
     channel = LossyChannel(seed=4, loss=0.1, duplicate=0.05)
-    sim = LinkSim(store, channel, signer=signer, replay_window=5.0)
+    sim = LinkSim(typestore, channel, signer=signer, replay_window=5.0)
     attacker = random.Random(8)
     wrong = Signer(bytes(32))
     injected = {"forged": 0, "tampered": 0, "replayed": 0, "to_uav": 0}
@@ -194,12 +194,12 @@ def check_exact_counts_signed(sim: LinkSim, signer: Signer) -> None:
     ids=["signed-uav", "signed-ground", "wrong-key"],
 )
 def test_signing_mismatch_gets_nothing_through(
-    store: Any, uav_key: bytes | None, ground_key: bytes | None
+    typestore: Any, uav_key: bytes | None, ground_key: bytes | None
 ) -> None:
     """Both sides must agree; a signed receiver counts every mismatch as a bad signature."""
     def make(key: bytes | None) -> LinkSim:
         signer = Signer(key) if key is not None else None
-        return LinkSim(store, LossyChannel(seed=1, loss=0.0, duplicate=0.0), signer=signer)
+        return LinkSim(typestore, LossyChannel(seed=1, loss=0.0, duplicate=0.0), signer=signer)
 
     sim = make(uav_key)
     other = make(ground_key)

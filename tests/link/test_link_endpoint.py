@@ -10,26 +10,26 @@ from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
-    GroundSession,
     HostnameFrame,
     LinkEndpoint,
     Outcome,
+    ReceiverSession,
+    SenderSession,
     SessionError,
     Signer,
     SpecFrame,
-    UavSession,
     decode,
 )
 
 UAV, GROUND = 0x0013A20040000001, 0x0013A200400000FF
 
 
-def test_routes_answers_to_the_sender_and_the_rest_to_the_receiver(store: Any) -> None:
+def test_routes_answers_to_the_sender_and_the_rest_to_the_receiver(typestore: Any) -> None:
     clock = ManualClock()
-    receiver = GroundSession(store, clock)
+    receiver = ReceiverSession(typestore, clock)
     node = LinkEndpoint(receiver)
-    down = UavSession("ground", clock)
-    plan = compile_layout(store, "uavmesh_msgs/msg/RollPlan", 256)
+    down = SenderSession("ground", clock)
+    plan = compile_layout(typestore, "uavmesh_msgs/msg/RollPlan", 256)
     code = down.add_sensor("plan", plan)
     node.add_sender(UAV, down)
     out = node.poll()
@@ -41,7 +41,7 @@ def test_routes_answers_to_the_sender_and_the_rest_to_the_receiver(store: Any) -
     assert result.outcome is Outcome.CONTROL and down.acked(code)
     # The UAV's own hostname and spec go to the receiver, on the same code number.
     assert node.receive(UAV, b"2,uav1").outcome is Outcome.HOSTNAME
-    pth = compile_layout(store, "environ_msgs/msg/Pth", 256)
+    pth = compile_layout(typestore, "environ_msgs/msg/Pth", 256)
     result = node.receive(UAV, SpecFrame.for_layout(code, "pth", pth).encode())
     assert result.outcome is Outcome.REGISTERED and result.replies == (b"0,\x04",)
     assert receiver.registrations(UAV)[code].topic == "pth"
@@ -55,21 +55,21 @@ def test_routes_answers_to_the_sender_and_the_rest_to_the_receiver(store: Any) -
     assert node.senders == {UAV: down} and node.sender(UAV) is down
 
 
-def test_node_without_receiver(store: Any) -> None:
+def test_node_without_receiver(typestore: Any) -> None:
     node = LinkEndpoint()
     assert node.receive(1, b"2,uav1").outcome is Outcome.CONTROL
     assert node.receive(1, b"").outcome is Outcome.BAD
     assert node.poll() == [] and node.next_due() is None
 
 
-def test_signers_must_match(store: Any) -> None:
+def test_signers_must_match(typestore: Any) -> None:
     clock = ManualClock()
     signer = Signer(bytes(16))
     with pytest.raises(SessionError):
-        LinkEndpoint(GroundSession(store, clock), signer=signer)
-    node = LinkEndpoint(GroundSession(store, clock, signer=signer, address=1), signer=signer)
+        LinkEndpoint(ReceiverSession(typestore, clock), signer=signer)
+    node = LinkEndpoint(ReceiverSession(typestore, clock, signer=signer, address=1), signer=signer)
     with pytest.raises(SessionError):
-        node.add_sender(2, UavSession("g", clock))
-    node.add_sender(2, UavSession("g", clock, signer=signer, address=1))
+        node.add_sender(2, SenderSession("g", clock))
+    node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))
     with pytest.raises(SessionError, match="already has a sender"):
-        node.add_sender(2, UavSession("g", clock, signer=signer, address=1))
+        node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))

@@ -169,10 +169,10 @@ def test_data_frame_gps_time_is_a_float() -> None:
     assert isinstance(frame.gps_time, float) and frame == decode(frame.encode())
 
 
-def test_describe_json_keys(store: object) -> None:
+def test_describe_json_keys(typestore: object) -> None:
     from uavmesh.codec import compile_layout
 
-    layout = compile_layout(store, "environ_msgs/msg/Gas", 256)  # type: ignore[arg-type]
+    layout = compile_layout(typestore, "environ_msgs/msg/Gas", 256)  # type: ignore[arg-type]
     payload = struct.pack(layout.fmt, 3, float("nan"))
     info = describe(DataFrame(4, 1, 2.5, payload), layout)
     assert info == {"kind": "data", "code": 4, "seq": 1, "gps_time": 2.5, "payload": payload.hex(),

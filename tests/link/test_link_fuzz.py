@@ -25,26 +25,26 @@ from uavmesh.link import (
     AckFrame,
     BadFrame,
     DataFrame,
-    GroundSession,
     HostnameFrame,
     LinkEndpoint,
     Outcome,
+    ReceiverSession,
+    SenderSession,
     Signer,
     SpecFrame,
-    UavSession,
     UnknownHostnameFrame,
     UnknownSensorFrame,
     decode,
     encode,
 )
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 EXAMPLES = int(os.environ.get("UAVMESH_FUZZ_EXAMPLES", "2000"))
 SOURCES = (0x0013A20040000001, 0x0013A20040000002, 0xFFFFFFFFFFFFFFFF, 0)
 GROUND = 0x0013A200400000FF
-STORE = load_store()
-PTH = compile_layout(STORE, "environ_msgs/msg/Pth", 256)
-PTH_SIGNED = compile_layout(STORE, "environ_msgs/msg/Pth", 256, 8)
+TYPESTORE = load_typestore()
+PTH = compile_layout(TYPESTORE, "environ_msgs/msg/Pth", 256)
+PTH_SIGNED = compile_layout(TYPESTORE, "environ_msgs/msg/Pth", 256, 8)
 KEY = Signer(bytes(range(16)))
 
 
@@ -112,12 +112,12 @@ def stream(draw: st.DrawFn, layout: Any) -> list[tuple[int, bytes, float]]:
     return items
 
 
-def node(signer: Signer | None) -> tuple[LinkEndpoint, GroundSession, ManualClock]:
+def node(signer: Signer | None) -> tuple[LinkEndpoint, ReceiverSession, ManualClock]:
     clock = ManualClock()
-    receiver = GroundSession(STORE, clock, signer=signer, address=GROUND, max_sources=3)
+    receiver = ReceiverSession(TYPESTORE, clock, signer=signer, address=GROUND, max_sources=3)
     endpoint = LinkEndpoint(receiver, signer=signer)
-    down = UavSession("ground", clock, signer=signer, address=GROUND)
-    down.add_sensor("plan", compile_layout(STORE, "uavmesh_msgs/msg/RollPlan", 256,
+    down = SenderSession("ground", clock, signer=signer, address=GROUND)
+    down.add_sensor("plan", compile_layout(TYPESTORE, "uavmesh_msgs/msg/RollPlan", 256,
                                            down.trailer))
     endpoint.add_sender(SOURCES[0], down)
     return endpoint, receiver, clock

@@ -16,7 +16,7 @@ from uavmesh.mission.picture import FIX_TYPE, WIND_TYPE, GroundPicture
 from uavmesh.mission.planner import RoundPlanner
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.world import build_world
-from uavmesh.msgs import ROLL_PLAN_TYPE, load_store
+from uavmesh.msgs import ROLL_PLAN_TYPE, load_typestore
 from uavmesh.plan.presets import get_preset
 from uavmesh.timescale import gps_to_unix
 from uavmesh.uav.config import DEFAULT_ORIGIN
@@ -44,7 +44,7 @@ def make_loop(tmp_path: Any, **changes: Any) -> tuple[PlannerLoop, Sender, Manua
     picture = GroundPicture(preset, world.prior, FRAME, config.hostnames, GPS0)
     sender, clock = Sender(), ManualClock(gps_to_unix(GPS0))
     loop = PlannerLoop(config, picture, RoundPlanner(preset, 2, "lawnmower"), sender,
-                       load_store(), clock, truth_wind=world.true_wind(), latency=lambda: 0.3)
+                       load_typestore(), clock, truth_wind=world.true_wind(), latency=lambda: 0.3)
     return loop, sender, clock
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 from rosbags.typesys.store import Typestore
 
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 
 @pytest.fixture(scope="session")
-def store() -> Typestore:
-    return load_store()
+def typestore() -> Typestore:
+    return load_typestore()

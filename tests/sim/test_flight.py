@@ -30,12 +30,12 @@ def test_loiter_matches_the_planner_aircraft() -> None:
     assert len(flight.trajectory) == 51
 
 
-def test_a_roll_plan_is_flown_from_its_gps_start_time(store: Typestore) -> None:
+def test_a_roll_plan_is_flown_from_its_gps_start_time(typestore: Typestore) -> None:
     clock = ManualClock(T0)
     flight = SimFlight(clock, (50.0, 25.0, 0.0), loiter_roll=0.3)
     start = unix_to_gps(T0 + 1.0)
-    msg = new_message(store, ROLL_PLAN_TYPE, round_id=3, dt=0.2, roll=[-0.5] * 10)
-    msg.header.stamp = time_msg(store, start)
+    msg = new_message(typestore, ROLL_PLAN_TYPE, round_id=3, dt=0.2, roll=[-0.5] * 10)
+    msg.header.stamp = time_msg(typestore, start)
     flight.apply_plan(msg)
     clock.advance(4.0)
     flight.advance()

@@ -24,16 +24,16 @@ def test_sim_kinds_resolve_only_through_the_simulator(tmp_path: Path) -> None:
         resolve_sensors(config)
 
 
-def test_a_simulated_node_needs_a_simulator(tmp_path: Path, store: Typestore) -> None:
+def test_a_simulated_node_needs_a_simulator(tmp_path: Path, typestore: Typestore) -> None:
     config = parse_config(node_config(tmp_path, sim={"seed": 2}))
     with pytest.raises(UavConfigError, match="simulator"):
-        UavNode(config, store=store, clock=ManualClock(T0))
+        UavNode(config, typestore=typestore, clock=ManualClock(T0))
 
 
-def test_the_simulator_flies_the_node_on_its_clock(tmp_path: Path, store: Typestore) -> None:
+def test_the_simulator_flies_the_node_on_its_clock(tmp_path: Path, typestore: Typestore) -> None:
     clock = ManualClock(T0)
     config = parse_config(node_config(tmp_path, sim={"seed": 2, "start": [30.0, 20.0, 0.0]}))
-    node = UavNode(config, store=store, clock=clock, simulator=SIMULATOR)
+    node = UavNode(config, typestore=typestore, clock=clock, simulator=SIMULATOR)
     assert isinstance(node.sim, Simulation) and isinstance(node.sim.flight, SimFlight)
     assert node.sim.flight.dt == SIM_STEP_S
     node.start(threaded=False)

@@ -20,7 +20,7 @@ from uavmesh.world import Atmosphere, WindField
 T0 = 1_700_000_000.0
 
 
-def make_fleet(tmp_path: Path, store: Typestore, n: int, clock: ManualClock) -> list[UavNode]:
+def make_fleet(tmp_path: Path, typestore: Typestore, n: int, clock: ManualClock) -> list[UavNode]:
     """N nodes sharing one simulated clock and one atmosphere (as the mission runs them)."""
     atmosphere = default_atmosphere(SimConfig(seed=11))
     sensors = [
@@ -38,14 +38,15 @@ def make_fleet(tmp_path: Path, store: Typestore, n: int, clock: ManualClock) -> 
             sensor=sensors,
         )
         config = parse_config(doc)
-        node = UavNode(config, store=store, clock=clock, atmosphere=atmosphere, simulator=SIMULATOR)
+        node = UavNode(config, typestore=typestore, clock=clock, atmosphere=atmosphere,
+                       simulator=SIMULATOR)
         nodes.append(node)
     return nodes
 
 
-def test_a_fleet_in_lock_step_on_one_clock(tmp_path: Path, store: Typestore) -> None:
+def test_a_fleet_in_lock_step_on_one_clock(tmp_path: Path, typestore: Typestore) -> None:
     clock = ManualClock(T0)
-    nodes = make_fleet(tmp_path, store, 2, clock)
+    nodes = make_fleet(tmp_path, typestore, 2, clock)
     received: dict[str, list[BusMessage]] = {n.hostname: [] for n in nodes}
     for node in nodes:
         node.bus.subscribe("wind", received[node.hostname].append)
@@ -71,11 +72,11 @@ def test_a_fleet_in_lock_step_on_one_clock(tmp_path: Path, store: Typestore) -> 
     assert nodes[0].sim.atmosphere is nodes[1].sim.atmosphere
 
 
-def test_lock_step_is_deterministic(tmp_path: Path, store: Typestore) -> None:
+def test_lock_step_is_deterministic(tmp_path: Path, typestore: Typestore) -> None:
     runs = []
     for attempt in range(2):
         clock = ManualClock(T0)
-        nodes = make_fleet(tmp_path / str(attempt), store, 2, clock)
+        nodes = make_fleet(tmp_path / str(attempt), typestore, 2, clock)
         gas: list[float] = []
 
         def on_gas(message: BusMessage, out: list[float] = gas) -> None:
@@ -91,14 +92,14 @@ def test_lock_step_is_deterministic(tmp_path: Path, store: Typestore) -> None:
     assert runs[0] == runs[1]
 
 
-def test_sim_sensor_without_a_simulation_fails_and_is_retried(store: Typestore) -> None:
-    harness = SensorHarness(SimWind, store=store, kind="sim.wind")
+def test_sim_sensor_without_a_simulation_fails_and_is_retried(typestore: Typestore) -> None:
+    harness = SensorHarness(SimWind, typestore=typestore, kind="sim.wind")
     harness.advance(5.0)
     assert harness.runner.failures >= 2
     assert "needs a simulation" in str(harness.runner.last_error)
 
 
-def test_wind_sensor_reads_a_given_atmosphere(store: Typestore) -> None:
+def test_wind_sensor_reads_a_given_atmosphere(typestore: Typestore) -> None:
     clock = ManualClock(T0)
     grid = np.zeros((2, 100, 50))
     grid[0] += 0.25
@@ -106,7 +107,8 @@ def test_wind_sensor_reads_a_given_atmosphere(store: Typestore) -> None:
     atmosphere = Atmosphere(WindField.from_grid(grid))
     flight = SimFlight(clock, (30.0, 30.0, 1.0))
     sim = build_simulation(SimConfig(), flight, atmosphere=atmosphere, t0=T0)
-    harness = SensorHarness(SimWind, store=store, clock=clock, sim=sim, kind="sim.wind", noise=0.0)
+    harness = SensorHarness(SimWind, typestore=typestore, clock=clock, sim=sim, kind="sim.wind",
+                            noise=0.0)
     harness.advance(3.0)
     winds = harness.messages("wind")
     assert [(w.u, w.v, w.w) for w in winds] == [(0.25, -0.125, 0.0)] * 3

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 import pytest
 from rosbags.typesys.store import Typestore
 
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 CYCLONEDDS_LOOPBACK = (
     "<CycloneDDS><Domain id='any'><General>"
@@ -24,8 +24,8 @@ CYCLONEDDS_LOOPBACK = (
 
 
 @pytest.fixture(scope="session")
-def store() -> Typestore:
-    return load_store()
+def typestore() -> Typestore:
+    return load_typestore()
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ from rosbags.typesys.store import Typestore
 
 from uavmesh.clock import MonotonicClock
 from uavmesh.codec import compile_layout
-from uavmesh.link import GroundSession, LinkEndpoint, Sample, UavSession
+from uavmesh.link import LinkEndpoint, ReceiverSession, Sample, SenderSession
 
 GROUND_ADDRESS = "0013A20000000001"
 
@@ -30,15 +30,15 @@ def node_config(tmp_path: Path, hostname: str = "plane1", **sections: object) ->
 
 
 class GroundReceiver:
-    """A minimal ground station on ``GroundSession``: registers UAVs, acks specs, keeps samples,
-    and sends downlink messages (plans) to a UAV through a ``UavSession`` named ``ground``."""
+    """A minimal ground station on ``ReceiverSession``: registers UAVs, acks specs, keeps samples,
+    and sends downlink messages (plans) to a UAV through a ``SenderSession`` named ``ground``."""
 
-    def __init__(self, transport: Any, store: Typestore, *, signer: Any = None) -> None:
+    def __init__(self, transport: Any, typestore: Typestore, *, signer: Any = None) -> None:
         self.transport = transport
-        self.store = store
+        self.typestore = typestore
         address = int(transport.address)
-        self.session = GroundSession(
-            store,
+        self.session = ReceiverSession(
+            typestore,
             MonotonicClock(),
             max_payload=transport.max_payload,
             signer=signer,
@@ -96,7 +96,7 @@ class GroundReceiver:
         with self._cond:
             sender = self.endpoint.sender(uav)
             if sender is None:
-                sender = UavSession(
+                sender = SenderSession(
                     "ground",
                     MonotonicClock(),
                     max_payload=self.transport.max_payload,
@@ -106,7 +106,7 @@ class GroundReceiver:
                 )
                 self.endpoint.add_sender(uav, sender)
             layout = compile_layout(
-                self.store, type_name, self.transport.max_payload, sender.trailer
+                self.typestore, type_name, self.transport.max_payload, sender.trailer
             )
             return sender.add_sensor(topic, layout)
 

@@ -42,27 +42,27 @@ def test_ros2_names() -> None:
     assert type_from_dds("Pth") is None
 
 
-def test_idl_classes_speak_ros2_cdr(store: Typestore) -> None:
-    idl = IdlTypes(store)
+def test_idl_classes_speak_ros2_cdr(typestore: Typestore) -> None:
+    idl = IdlTypes(typestore)
     cls = idl.get("sensor_msgs/msg/NavSatFix")
     assert cls.__idl_typename__ == "sensor_msgs::msg::dds_::NavSatFix_"
-    fix: Any = store.types["sensor_msgs/msg/NavSatFix"](
-        header=store.types["std_msgs/msg/Header"](
-            stamp=store.types["builtin_interfaces/msg/Time"](sec=5, nanosec=6), frame_id="gps"
+    fix: Any = typestore.types["sensor_msgs/msg/NavSatFix"](
+        header=typestore.types["std_msgs/msg/Header"](
+            stamp=typestore.types["builtin_interfaces/msg/Time"](sec=5, nanosec=6), frame_id="gps"
         ),
-        status=store.types["sensor_msgs/msg/NavSatStatus"](status=0, service=1),
+        status=typestore.types["sensor_msgs/msg/NavSatStatus"](status=0, service=1),
         latitude=46.5,
         longitude=6.5,
         altitude=400.0,
         position_covariance=np.arange(9.0),
         position_covariance_type=2,
     )
-    cdr = bytes(store.serialize_cdr(fix, "sensor_msgs/msg/NavSatFix"))
+    cdr = bytes(typestore.serialize_cdr(fix, "sensor_msgs/msg/NavSatFix"))
     sample: Any = cls.deserialize(cdr)
     assert sample.header.frame_id == "gps" and sample.latitude == 46.5
     assert bytes(sample.serialize(use_version_2=False)) == cdr  # byte-identical ROS 2 CDR
     scan_cls = idl.get("sensor_msgs/msg/LaserScan")  # sequences of float32
-    scan = store.types["sensor_msgs/msg/LaserScan"](
+    scan = typestore.types["sensor_msgs/msg/LaserScan"](
         header=fix.header,
         angle_min=0.0,
         angle_max=1.0,
@@ -74,14 +74,14 @@ def test_idl_classes_speak_ros2_cdr(store: Typestore) -> None:
         ranges=np.linspace(0, 1, 7, dtype=np.float32),
         intensities=np.zeros(0, np.float32),
     )
-    raw = bytes(store.serialize_cdr(scan, "sensor_msgs/msg/LaserScan"))
+    raw = bytes(typestore.serialize_cdr(scan, "sensor_msgs/msg/LaserScan"))
     assert bytes(scan_cls.deserialize(raw).serialize(use_version_2=False)) == raw
 
 
 @pytest.fixture
-def two_buses(dds_env: int, store: Typestore) -> Iterator[tuple[DdsBus, DdsBus]]:
-    a = DdsBus(store, domain_id=dds_env)
-    b = DdsBus(store, domain_id=dds_env)
+def two_buses(dds_env: int, typestore: Typestore) -> Iterator[tuple[DdsBus, DdsBus]]:
+    a = DdsBus(typestore, domain_id=dds_env)
+    b = DdsBus(typestore, domain_id=dds_env)
     a.start()
     b.start()
     yield a, b
@@ -90,7 +90,7 @@ def two_buses(dds_env: int, store: Typestore) -> Iterator[tuple[DdsBus, DdsBus]]
 
 
 def test_publishers_are_discovered_and_messages_cross(
-    two_buses: tuple[DdsBus, DdsBus], store: Typestore
+    two_buses: tuple[DdsBus, DdsBus], typestore: Typestore
 ) -> None:
     a, b = two_buses
     seen: list[PublisherInfo] = []
@@ -115,7 +115,7 @@ def test_publishers_are_discovered_and_messages_cross(
 
 @pytest.mark.slow
 def test_a_sensor_in_another_process_reaches_the_transmitter(
-    dds_env: int, tmp_path: Path, store: Typestore
+    dds_env: int, tmp_path: Path, typestore: Typestore
 ) -> None:
     """``uavmesh uav`` without a radio runs sim sensors on DDS; this node transmits them."""
     sensor_config = tmp_path / "sensors.toml"
@@ -128,10 +128,10 @@ def test_a_sensor_in_another_process_reaches_the_transmitter(
         f'[[sensor]]\nkind = "sim.gps"\nrate_hz = 2.0\n'
     )
     network = LoopbackNetwork(latency=0.001)
-    ground = GroundReceiver(network.join(int(Address(GROUND_ADDRESS))), store)
+    ground = GroundReceiver(network.join(int(Address(GROUND_ADDRESS))), typestore)
     doc = node_config(tmp_path, bus={"kind": "dds", "domain_id": dds_env})
     node = UavNode(
-        parse_config(doc), transport=network.join(name="plane1"), store=store,
+        parse_config(doc), transport=network.join(name="plane1"), typestore=typestore,
         simulator=SIMULATOR,
     )
     node.start()

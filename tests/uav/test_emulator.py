@@ -1,4 +1,4 @@
-"""A UAV node over the mesh emulator (digi-xbee via XBeeTransport) to a GroundSession receiver."""
+"""A UAV node over the mesh emulator (digi-xbee via XBeeTransport) to a ReceiverSession."""
 
 from __future__ import annotations
 
@@ -39,30 +39,30 @@ def mesh(tmp_path: Path) -> Iterator[MeshEmulator]:
 
 
 @pytest.fixture
-def ground(mesh: MeshEmulator, store: Typestore) -> Iterator[GroundReceiver]:
+def ground(mesh: MeshEmulator, typestore: Typestore) -> Iterator[GroundReceiver]:
     transport = XBeeTransport(mesh.node("ground").port, 115200)
-    receiver = GroundReceiver(transport, store)
+    receiver = GroundReceiver(transport, typestore)
     yield receiver
     receiver.close()
     transport.close()
 
 
-def make_node(tmp_path: Path, mesh: MeshEmulator, store: Typestore, **sections: Any) -> UavNode:
+def make_node(tmp_path: Path, mesh: MeshEmulator, typestore: Typestore, **sections: Any) -> UavNode:
     port = mesh.node("plane1").port
     doc = node_config(tmp_path, sim={"seed": 5}, sensor=SENSORS, **sections)
     doc["radio"] = {"port": port, "baud": 115200, "ground": f"{GROUND_ADDR:016X}"}
     config = parse_config(doc)
     transport = XBeeTransport(port, 115200, reconnect_max=0.5)
     return UavNode(
-        config, transport=transport, store=store, clock=ScaledClock(4.0), own_transport=True,
-        simulator=SIMULATOR,
+        config, transport=transport, typestore=typestore, clock=ScaledClock(4.0),
+        own_transport=True, simulator=SIMULATOR,
     )
 
 
 def test_node_over_the_mesh_emulator(
-    tmp_path: Path, mesh: MeshEmulator, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, mesh: MeshEmulator, ground: GroundReceiver, typestore: Typestore
 ) -> None:
-    node = make_node(tmp_path, mesh, store)
+    node = make_node(tmp_path, mesh, typestore)
     node.start()
     try:
         assert ground.wait_for(lambda: len(ground.topics("plane1")) == 4)
@@ -87,9 +87,9 @@ def test_node_over_the_mesh_emulator(
 
 @pytest.mark.slow
 def test_unplugged_radio_bounds_queues_and_recovers(
-    tmp_path: Path, mesh: MeshEmulator, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, mesh: MeshEmulator, ground: GroundReceiver, typestore: Typestore
 ) -> None:
-    node = make_node(tmp_path, mesh, store, transmit={"queue": 4})
+    node = make_node(tmp_path, mesh, typestore, transmit={"queue": 4})
     node.start()
     transmitter = node.transmitter
     assert transmitter is not None

@@ -25,10 +25,10 @@ def read_all(paths: list[Path]) -> list[tuple[str, str, int, Any]]:
     return out
 
 
-def test_every_message_round_trips_through_rosbags(store: Typestore, tmp_path: Path) -> None:
+def test_every_message_round_trips_through_rosbags(typestore: Typestore, tmp_path: Path) -> None:
     clock = ManualClock(1_700_000_000.0)
-    bus = InProcessBus(store)
-    log = FlightLog(tmp_path / "plane1", store, hostname="plane1", clock=clock)
+    bus = InProcessBus(typestore)
+    log = FlightLog(tmp_path / "plane1", typestore, hostname="plane1", clock=clock)
     log.start()
     log.attach(bus)
     fix = Publisher(bus, clock, "sensor_msgs/msg/NavSatFix", "gps/fix")
@@ -37,7 +37,7 @@ def test_every_message_round_trips_through_rosbags(store: Typestore, tmp_path: P
     for k in range(5):
         clock.advance(1.0)
         fix.publish(fix.new(latitude=46.5 + k, position_covariance=np.arange(9.0)))
-        msg = ref.new(time_ref=time_msg(store, 1.4e9 + k), source="sim.gps")
+        msg = ref.new(time_ref=time_msg(typestore, 1.4e9 + k), source="sim.gps")
         ref.publish(msg)
         scan.publish(scan.new(ranges=np.linspace(0, 1, 100 + k, dtype=np.float32)))
     log.close()
@@ -59,10 +59,10 @@ def test_every_message_round_trips_through_rosbags(store: Typestore, tmp_path: P
         assert plain.message_count == 15
 
 
-def test_rotation_never_overwrites(store: Typestore, tmp_path: Path) -> None:
+def test_rotation_never_overwrites(typestore: Typestore, tmp_path: Path) -> None:
     clock = ManualClock(1_700_000_000.0)
-    bus = InProcessBus(store)
-    log = FlightLog(tmp_path, store, clock=clock, rotate_bytes=8192)
+    bus = InProcessBus(typestore)
+    log = FlightLog(tmp_path, typestore, clock=clock, rotate_bytes=8192)
     (tmp_path / f"{utc_name(clock.now())}.mcap").write_bytes(b"an older flight")
     log.start()
     log.attach(bus)
@@ -85,9 +85,9 @@ def test_open_exclusive_picks_a_free_name(tmp_path: Path) -> None:
     assert (first.name, second.name) == ("stem.mcap", "stem-1.mcap")
 
 
-def test_a_full_queue_drops_and_counts(store: Typestore, tmp_path: Path) -> None:
-    bus = InProcessBus(store)
-    log = FlightLog(tmp_path, store, queue_size=3)
+def test_a_full_queue_drops_and_counts(typestore: Typestore, tmp_path: Path) -> None:
+    bus = InProcessBus(typestore)
+    log = FlightLog(tmp_path, typestore, queue_size=3)
     log.attach(bus)  # not started: nothing drains the queue
     pub = Publisher(bus, ManualClock(), "std_msgs/msg/String", "text")
     for _ in range(5):
@@ -98,8 +98,8 @@ def test_a_full_queue_drops_and_counts(store: Typestore, tmp_path: Path) -> None
     assert log.written == 3
 
 
-def test_close_is_idempotent(store: Typestore, tmp_path: Path) -> None:
-    log = FlightLog(tmp_path, store)
+def test_close_is_idempotent(typestore: Typestore, tmp_path: Path) -> None:
+    log = FlightLog(tmp_path, typestore)
     log.start()
     log.close()
     log.close()

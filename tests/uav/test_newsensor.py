@@ -73,9 +73,9 @@ def test_generated_sensor_passes_its_own_test(
 
 @pytest.mark.slow
 def test_generated_sensor_for_a_type_with_arrays_and_nested_fields(
-    tmp_path: Path, store: Typestore
+    tmp_path: Path, typestore: Typestore
 ) -> None:
-    made = generate_sensor(store, "gps_rx", "sensor_msgs/NavSatFix", "gps/fix", tmp_path)
+    made = generate_sensor(typestore, "gps_rx", "sensor_msgs/NavSatFix", "gps/fix", tmp_path)
     text = made.module.read_text()
     assert '"position_covariance": [0.0] * 9,  # float64[9]' in text
     assert '# "status": a sensor_msgs/msg/NavSatStatus (left at its defaults)' in text
@@ -84,11 +84,11 @@ def test_generated_sensor_for_a_type_with_arrays_and_nested_fields(
 
 
 def test_never_overwrites(
-    tmp_path: Path, store: Typestore, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, typestore: Typestore, capsys: pytest.CaptureFixture[str]
 ) -> None:
     (tmp_path / "test_wind_vane.py").write_text("# mine\n")
     with pytest.raises(NewSensorError, match="refusing to overwrite"):
-        generate_sensor(store, "wind_vane", "environ_msgs/msg/Wind", "wind", tmp_path)
+        generate_sensor(typestore, "wind_vane", "environ_msgs/msg/Wind", "wind", tmp_path)
     assert not (tmp_path / "wind_vane.py").exists()
     assert (tmp_path / "test_wind_vane.py").read_text() == "# mine\n"
     code = main(
@@ -106,13 +106,13 @@ def test_never_overwrites(
     assert code == 2 and "refusing to overwrite" in capsys.readouterr().err
 
 
-def test_rejects_unknown_types_topics_and_shadowing(tmp_path: Path, store: Typestore) -> None:
+def test_rejects_unknown_types_topics_and_shadowing(tmp_path: Path, typestore: Typestore) -> None:
     from uavmesh.msgs import UnknownTypeError
 
     with pytest.raises(UnknownTypeError):
-        generate_sensor(store, "probe", "environ_msgs/msg/Nope", "x", tmp_path)
+        generate_sensor(typestore, "probe", "environ_msgs/msg/Nope", "x", tmp_path)
     with pytest.raises(NewSensorError, match="topic"):
-        generate_sensor(store, "probe", "environ_msgs/msg/Pth", "a,b", tmp_path)
+        generate_sensor(typestore, "probe", "environ_msgs/msg/Pth", "a,b", tmp_path)
     with pytest.raises(NewSensorError, match="shadow"):
-        generate_sensor(store, "json", "environ_msgs/msg/Pth", "pth", tmp_path)
+        generate_sensor(typestore, "json", "environ_msgs/msg/Pth", "pth", tmp_path)
     assert list(tmp_path.iterdir()) == []

@@ -33,8 +33,8 @@ class PthProbe(Sensor):
         self.local.publish(self.local.new(data=f"raw line {self.count}"))
 
 
-def test_sensor_publishes_on_its_timer(store: Typestore) -> None:
-    harness = SensorHarness(PthProbe, store=store, rate_hz=2.0)
+def test_sensor_publishes_on_its_timer(typestore: Typestore) -> None:
+    harness = SensorHarness(PthProbe, typestore=typestore, rate_hz=2.0)
     start = harness.clock.now()
     harness.advance(3.0)
     msgs = harness.messages("pth")
@@ -59,9 +59,9 @@ class Flaky(Sensor):
         raise OSError("device unplugged")
 
 
-def test_a_failing_sensor_is_restarted_with_back_off(store: Typestore) -> None:
+def test_a_failing_sensor_is_restarted_with_back_off(typestore: Typestore) -> None:
     Flaky.instances = 0
-    harness = SensorHarness(Flaky, store=store)
+    harness = SensorHarness(Flaky, typestore=typestore)
     runner = harness.runner
     t0 = harness.clock.now()
     restarts_at: list[float] = []
@@ -82,8 +82,8 @@ class BadStart(Sensor):
         raise RuntimeError("no such device")
 
 
-def test_a_sensor_failing_at_start_never_raises_out(store: Typestore) -> None:
-    harness = SensorHarness(BadStart, store=store)
+def test_a_sensor_failing_at_start_never_raises_out(typestore: Typestore) -> None:
+    harness = SensorHarness(BadStart, typestore=typestore)
     harness.advance(10.0)
     assert harness.runner.failures >= 3
     harness.stop()
@@ -95,8 +95,8 @@ class Subscriber(Sensor):
         self.create_subscription("std_msgs/msg/String", "cmd", self.got.append)
 
 
-def test_subscription_and_failure_in_callback(store: Typestore) -> None:
-    harness = SensorHarness(Subscriber, store=store)
+def test_subscription_and_failure_in_callback(typestore: Typestore) -> None:
+    harness = SensorHarness(Subscriber, typestore=typestore)
     pub = Publisher(harness.bus, harness.clock, "std_msgs/String", "cmd")
     pub.publish(pub.new(data="hello"))
     sensor = harness.sensor
@@ -105,13 +105,13 @@ def test_subscription_and_failure_in_callback(store: Typestore) -> None:
     harness.stop()
 
 
-def test_publisher_validation(store: Typestore) -> None:
-    bus = InProcessBus(store)
+def test_publisher_validation(typestore: Typestore) -> None:
+    bus = InProcessBus(typestore)
     clock = ManualClock()
     pub = Publisher(bus, clock, "environ_msgs/Pth", "/pth")
     assert pub.topic == "pth" and pub.type_name == "environ_msgs/msg/Pth"
     with pytest.raises(PublishError, match="expected a environ_msgs/msg/Pth"):
-        pub.publish(store.types["std_msgs/msg/String"](data="x"))
+        pub.publish(typestore.types["std_msgs/msg/String"](data="x"))
     with pytest.raises(PublishError, match="no field"):
         pub.new(bogus=1)
     with pytest.raises(PublishError, match="cannot serialize"):
@@ -122,8 +122,8 @@ def test_publisher_validation(store: Typestore) -> None:
         Publisher(bus, clock, "std_msgs/msg/String", "bad,topic")
 
 
-def test_new_fills_defaults_and_converts_lists(store: Typestore) -> None:
-    bus = InProcessBus(store)
+def test_new_fills_defaults_and_converts_lists(typestore: Typestore) -> None:
+    bus = InProcessBus(typestore)
     pub = Publisher(bus, ManualClock(12.5), "sensor_msgs/msg/NavSatFix", "fix")
     msg = pub.new(latitude=1.0, position_covariance=[1.0] * 9)
     assert msg.header.stamp.sec == 12 and msg.header.stamp.nanosec == 500_000_000
@@ -132,12 +132,12 @@ def test_new_fills_defaults_and_converts_lists(store: Typestore) -> None:
     got: list[BusMessage] = []
     bus.subscribe("fix", got.append)
     pub.publish(msg)
-    decoded: Any = store.deserialize_cdr(got[0].cdr, "sensor_msgs/msg/NavSatFix")
+    decoded: Any = typestore.deserialize_cdr(got[0].cdr, "sensor_msgs/msg/NavSatFix")
     assert decoded.latitude == 1.0
 
 
-def test_subscriber_errors_do_not_reach_the_publisher(store: Typestore) -> None:
-    bus = InProcessBus(store)
+def test_subscriber_errors_do_not_reach_the_publisher(typestore: Typestore) -> None:
+    bus = InProcessBus(typestore)
 
     def broken(message: BusMessage) -> None:
         raise ValueError("subscriber bug")
@@ -159,9 +159,9 @@ class Configured(Sensor):
         self.create_timer(1.0, lambda: self.pub.publish(self.pub.new(data=self.config.gain)))
 
 
-def test_config_section_reaches_the_sensor(store: Typestore) -> None:
-    harness = SensorHarness(Configured, store=store, gain=3.5)
+def test_config_section_reaches_the_sensor(typestore: Typestore) -> None:
+    harness = SensorHarness(Configured, typestore=typestore, gain=3.5)
     harness.advance(1.0)
     assert [m.data for m in harness.messages("value")] == [3.5]
     with pytest.raises(ValueError, match="gian"):
-        SensorHarness(Configured, store=store, gian=1.0)
+        SensorHarness(Configured, typestore=typestore, gian=1.0)

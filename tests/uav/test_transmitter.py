@@ -1,4 +1,4 @@
-"""A UAV node with simulated sensors to a GroundSession-based receiver, over loopback radios."""
+"""A UAV node with simulated sensors to a ReceiverSession-based receiver, over loopback radios."""
 
 from __future__ import annotations
 
@@ -53,19 +53,19 @@ def net() -> Iterator[LoopbackNetwork]:
 
 
 @pytest.fixture
-def ground(net: LoopbackNetwork, store: Typestore) -> Iterator[GroundReceiver]:
-    receiver = GroundReceiver(net.join(int(Address(GROUND_ADDRESS))), store)
+def ground(net: LoopbackNetwork, typestore: Typestore) -> Iterator[GroundReceiver]:
+    receiver = GroundReceiver(net.join(int(Address(GROUND_ADDRESS))), typestore)
     yield receiver
     receiver.close()
 
 
 def sim_node(
-    tmp_path: Path, transport: Any, store: Typestore, clock: Any = None, **sections: Any
+    tmp_path: Path, transport: Any, typestore: Typestore, clock: Any = None, **sections: Any
 ) -> UavNode:
     doc = node_config(tmp_path, sim={"seed": 3}, sensor=SIM_SENSORS, **sections)
     config = parse_config(doc)
     return UavNode(
-        config, transport=transport, store=store, clock=clock or ScaledClock(20.0),
+        config, transport=transport, typestore=typestore, clock=clock or ScaledClock(20.0),
         simulator=SIMULATOR,
     )
 
@@ -89,9 +89,9 @@ def stamp(msg: Any) -> float:
 
 
 def test_sim_node_to_ground_receiver(
-    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, typestore: Typestore
 ) -> None:
-    node = sim_node(tmp_path, net.join(name="plane1"), store)
+    node = sim_node(tmp_path, net.join(name="plane1"), typestore)
     node.start()
     try:
         assert ground.wait_for(lambda: ground.topics("plane1") == UPLINK_TOPICS)
@@ -137,12 +137,12 @@ def _field(msg: Any, dotted: str) -> Any:
 
 
 def test_codes_survive_a_restart(
-    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, typestore: Typestore
 ) -> None:
     codes = []
     for _ in range(2):
         transport = net.join(name="plane1")
-        node = sim_node(tmp_path, transport, store)
+        node = sim_node(tmp_path, transport, typestore)
         node.start()
         try:
             assert ground.wait_for(lambda: ground.topics("plane1") == UPLINK_TOPICS)
@@ -158,10 +158,10 @@ def test_codes_survive_a_restart(
 
 
 def test_downlink_roll_plan_reaches_the_sim_flight(
-    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, typestore: Typestore
 ) -> None:
     transport = net.join(name="plane1")
-    node = sim_node(tmp_path, transport, store, clock=ScaledClock(5.0))
+    node = sim_node(tmp_path, transport, typestore, clock=ScaledClock(5.0))
     plans: list[Any] = []
     node.bus.subscribe("plan", lambda m: plans.append(m))
     node.start()
@@ -169,7 +169,7 @@ def test_downlink_roll_plan_reaches_the_sim_flight(
         code = ground.add_downlink(int(transport.address), "plan", ROLL_PLAN_TYPE)
         assert ground.wait_for(lambda: ground.downlink_acked(int(transport.address), code))
         start = node.gps.to_gps_or_nominal(node.clock.now()) + 0.5
-        roll = new_message(store, ROLL_PLAN_TYPE, round_id=7, dt=0.5, roll=[-0.3] * 10)
+        roll = new_message(typestore, ROLL_PLAN_TYPE, round_id=7, dt=0.5, roll=[-0.3] * 10)
         assert ground.send_downlink(int(transport.address), code, start, roll)
         assert ground.wait_for(lambda: node.sim.flight.plans_received == 1)
         time.sleep(1.5)  # 7.5 simulated seconds: the 5 s plan has been flown
@@ -210,11 +210,11 @@ def _failed_future() -> Future[DeliveryStatus]:
 
 
 def test_dead_radio_bounds_queues_and_recovers(
-    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, typestore: Typestore
 ) -> None:
     transport = PluggableTransport(net, "plane1")
     clock = ManualClock(1_700_000_000.0)
-    node = sim_node(tmp_path, transport, store, clock=clock, transmit={"queue": 8})
+    node = sim_node(tmp_path, transport, typestore, clock=clock, transmit={"queue": 8})
     node.start(threaded=False)
     try:
         step_nodes(clock, [node], clock.now() + 1.0)
@@ -239,13 +239,13 @@ def test_dead_radio_bounds_queues_and_recovers(
 
 
 def test_rate_limit_and_transmit_false(
-    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, store: Typestore
+    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, typestore: Typestore
 ) -> None:
     clock = ManualClock(1_700_000_000.0)
     node = sim_node(
         tmp_path,
         net.join(name="plane1"),
-        store,
+        typestore,
         clock=clock,
         topic={"wind": {"rate_hz": 0.5}, "gas": {"transmit": False}},
     )
@@ -264,18 +264,18 @@ def test_rate_limit_and_transmit_false(
     assert node.transmitter.stats().local_topics["gas"] == "transmit = false in [topic]"
 
 
-def test_signed_link(tmp_path: Path, net: LoopbackNetwork, store: Typestore) -> None:
+def test_signed_link(tmp_path: Path, net: LoopbackNetwork, typestore: Typestore) -> None:
     key_file = tmp_path / "key.hex"
     key_file.write_text(generate_key())
     key_file.chmod(0o600)
     signer = load_signer(key_file)
-    receiver = GroundReceiver(net.join(int(Address(GROUND_ADDRESS))), store, signer=signer)
+    receiver = GroundReceiver(net.join(int(Address(GROUND_ADDRESS))), typestore, signer=signer)
     radio = node_config(tmp_path)["radio"]
     assert isinstance(radio, dict)
     node = sim_node(
         tmp_path,
         net.join(name="plane1"),
-        store,
+        typestore,
         radio={**radio, "signing_key_file": str(key_file)},
     )
     node.start()

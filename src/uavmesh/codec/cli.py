@@ -41,12 +41,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run_layout(args: argparse.Namespace) -> int:
     from uavmesh.codec import SIGNATURE_SIZE, compile_layout
-    from uavmesh.msgs import UnknownTypeError, load_store
+    from uavmesh.msgs import UnknownTypeError, load_typestore
 
-    store = load_store(args.msg_path)
+    typestore = load_typestore(args.msg_path)
     try:
         layout = compile_layout(
-            store, args.type, args.max_payload, trailer=SIGNATURE_SIZE if args.signed else 0
+            typestore, args.type, args.max_payload, trailer=SIGNATURE_SIZE if args.signed else 0
         )
     except UnknownTypeError as exc:
         print(f"uavmesh layout: error: {exc}", file=sys.stderr)

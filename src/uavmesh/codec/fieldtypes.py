@@ -76,7 +76,7 @@ def primitive_dtype(desc: tuple[Any, Any]) -> str | None:
     return None
 
 
-def field_default(store: Typestore, desc: tuple[Any, Any]) -> Any:
+def field_default(typestore: Typestore, desc: tuple[Any, Any]) -> Any:
     """A fresh default value for the field described by ``desc`` (a rosbags field description).
 
     Primitives: :func:`primitive_default`; nested messages: every field at its default;
@@ -87,10 +87,10 @@ def field_default(store: Typestore, desc: tuple[Any, Any]) -> Any:
     if node == Nodetype.BASE:
         return primitive_default(detail[0])
     if node == Nodetype.NAME:
-        fields = store.fielddefs[detail][1]
-        return store.types[detail](**{name: field_default(store, d) for name, d in fields})
+        fields = typestore.fielddefs[detail][1]
+        return typestore.types[detail](**{name: field_default(typestore, d) for name, d in fields})
     count = detail[1] if node == Nodetype.ARRAY else 0
     dtype = primitive_dtype(desc)
     if dtype is not None:
         return np.zeros(count, dtype=dtype)
-    return [field_default(store, detail[0]) for _ in range(count)]
+    return [field_default(typestore, detail[0]) for _ in range(count)]

@@ -53,7 +53,7 @@ class _Walk:
 
 
 def _walk(
-    store: Typestore, fields: Sequence[tuple[str, Any]], prefix: str, expr: str, out: _Walk
+    typestore: Typestore, fields: Sequence[tuple[str, Any]], prefix: str, expr: str, out: _Walk
 ) -> None:
     """Depth-first over ``fields`` in declaration order, recursing into nested messages."""
     for fname, (node, detail) in fields:
@@ -65,14 +65,14 @@ def _walk(
             else:  # string / wstring, bounded or not
                 out.dropped.append(name)
         elif node == Nodetype.NAME:
-            _walk(store, store.fielddefs[detail][1], f"{name}.", access, out)
+            _walk(typestore, typestore.fielddefs[detail][1], f"{name}.", access, out)
         elif node == Nodetype.ARRAY:
             (inner_node, inner_detail), length = detail
             for index in range(length):
                 element, element_access = f"{name}[{index}]", f"{access}[{index}]"
                 if inner_node == Nodetype.NAME:
-                    nested = store.fielddefs[inner_detail][1]
-                    _walk(store, nested, f"{element}.", element_access, out)
+                    nested = typestore.fielddefs[inner_detail][1]
+                    _walk(typestore, nested, f"{element}.", element_access, out)
                 elif inner_detail[0] in STRUCT_CODES:
                     out.slots.append(_Slot(element, STRUCT_CODES[inner_detail[0]], element_access))
                 else:
@@ -104,20 +104,20 @@ class _Packed:
 
 
 def _construct(
-    store: Typestore, type_name: str, prefix: str, packed: _Packed, classes: dict[str, Any]
+    typestore: Typestore, type_name: str, prefix: str, packed: _Packed, classes: dict[str, Any]
 ) -> str:
     """Python source building ``type_name`` from packed values and defaults (positional args)."""
     cls_var = "_T_" + type_name.replace("/", "_")
-    classes[cls_var] = store.types[type_name]
+    classes[cls_var] = typestore.types[type_name]
     args = [
-        _field_source(store, desc, prefix + fname, packed, classes)
-        for fname, desc in store.fielddefs[type_name][1]
+        _field_source(typestore, desc, prefix + fname, packed, classes)
+        for fname, desc in typestore.fielddefs[type_name][1]
     ]
     return f"{cls_var}({', '.join(args)})"
 
 
 def _field_source(
-    store: Typestore, desc: tuple[Any, Any], name: str, packed: _Packed, classes: dict[str, Any]
+    typestore: Typestore, desc: tuple[Any, Any], name: str, packed: _Packed, classes: dict[str, Any]
 ) -> str:
     node, detail = desc
     if node == Nodetype.BASE:
@@ -125,13 +125,14 @@ def _field_source(
             f"_v[{packed.index[name]}]" if name in packed.index else _default_source(desc)
         )
     if node == Nodetype.NAME:
-        return _construct(store, detail, f"{name}.", packed, classes)
+        return _construct(typestore, detail, f"{name}.", packed, classes)
     if node == Nodetype.SEQUENCE:
         return _default_source(desc)
     (inner_node, inner_detail), length = detail
     if inner_node == Nodetype.NAME:
         items = [
-            _construct(store, inner_detail, f"{name}[{i}].", packed, classes) for i in range(length)
+            _construct(typestore, inner_detail, f"{name}[{i}].", packed, classes)
+            for i in range(length)
         ]
         return "[" + ", ".join(items) + "]"
     dtype = primitive_dtype(desc)
@@ -146,9 +147,9 @@ def _field_source(
     return f"_np.array([{', '.join(items)}], dtype={dtype!r})"
 
 
-def _header_source(classes: dict[str, Any], store: Typestore) -> str:
-    classes["_Header"] = store.types[HEADER_TYPE]
-    classes["_Time"] = store.types["builtin_interfaces/msg/Time"]
+def _header_source(classes: dict[str, Any], typestore: Typestore) -> str:
+    classes["_Header"] = typestore.types[HEADER_TYPE]
+    classes["_Time"] = typestore.types["builtin_interfaces/msg/Time"]
     return "_Header(_Time(_sec, _nsec), '')"
 
 
@@ -183,7 +184,7 @@ class Layout:
 
     def __init__(
         self,
-        store: Typestore,
+        typestore: Typestore,
         type_name: str,
         slots: Sequence[_Slot],
         dropped: Sequence[str],
@@ -206,7 +207,7 @@ class Layout:
             [(name, NUMPY_DTYPES[code]) for name, code in zip(self.fields, self.codes, strict=True)]
         )
         self._getter = self._build_getter(slots)
-        self._builder = self._build_builder(store, slots)
+        self._builder = self._build_builder(typestore, slots)
 
     @property
     def digest_hex(self) -> str:
@@ -216,7 +217,7 @@ class Layout:
         items = "".join(f"{slot.expr}, " for slot in slots)
         return _compile(f"def _get(msg):\n    return ({items})\n", {}, "_get")
 
-    def _build_builder(self, store: Typestore, slots: Sequence[_Slot]) -> Any:
+    def _build_builder(self, typestore: Typestore, slots: Sequence[_Slot]) -> Any:
         classes: dict[str, Any] = {"_np": np}
         offsets, position = {}, 0
         for slot in slots:
@@ -224,13 +225,13 @@ class Layout:
             position += struct.calcsize("<" + slot.code)
         packed = _Packed({slot.name: i for i, slot in enumerate(slots)}, offsets)
         args = []
-        for fname, desc in store.fielddefs[self.type][1]:
+        for fname, desc in typestore.fielddefs[self.type][1]:
             if self.has_header and fname == "header":
-                args.append(_header_source(classes, store))
+                args.append(_header_source(classes, typestore))
             else:
-                args.append(_field_source(store, desc, fname, packed, classes))
+                args.append(_field_source(typestore, desc, fname, packed, classes))
         cls_var = "_T_" + self.type.replace("/", "_")
-        classes[cls_var] = store.types[self.type]
+        classes[cls_var] = typestore.types[self.type]
         stamp = _STAMP_SOURCE if self.has_header else ""
         body = f"def _build(_v, _p, _o, _g):\n{stamp}    return {cls_var}({', '.join(args)})\n"
         return _compile(body, classes, "_build")
@@ -241,7 +242,7 @@ class Layout:
         return result
 
     def pack(self, msg: Any) -> bytes:
-        """The payload for ``msg`` (an instance of the store's class for this type)."""
+        """The payload for ``msg`` (an instance of the typestore's class for this type)."""
         values = self.values(msg)
         try:
             return self._struct.pack(*values)
@@ -319,20 +320,20 @@ def payload_budget(max_payload: int, trailer: int = 0) -> int:
 
 
 def compile_layout(
-    store: Typestore, type_name: str, max_payload: int = 256, trailer: int = 0
+    typestore: Typestore, type_name: str, max_payload: int = 256, trailer: int = 0
 ) -> Layout:
     """Compile ``type_name`` into its wire layout for a radio payload of ``max_payload`` bytes.
 
     ``trailer`` is the signature trailer's size when signing is on (8), else 0.
     """
-    full_name = resolve_type(store, type_name)
+    full_name = resolve_type(typestore, type_name)
     budget = payload_budget(max_payload, trailer)
     if budget < 0:
         raise CodecError(
             f"max payload {max_payload} leaves no room for the {HEADER_SIZE}-byte header"
             f"{f' and {trailer}-byte trailer' if trailer else ''}"
         )
-    consts, fields = store.fielddefs[full_name]
+    consts, fields = typestore.fielddefs[full_name]
     walk = _Walk()
     has_header = False
     for fname, (node, detail) in fields:
@@ -340,7 +341,7 @@ def compile_layout(
             has_header = True
             walk.dropped.append("header.frame_id")
             continue
-        _walk(store, [(fname, (node, detail))], "", "msg", walk)
+        _walk(typestore, [(fname, (node, detail))], "", "msg", walk)
     kept, size, truncated = [], 0, False
     for slot in walk.slots:
         width = struct.calcsize("<" + slot.code)
@@ -351,4 +352,4 @@ def compile_layout(
         kept.append(slot)
         size += width
     transmit = bool(kept) and not any(name == DONT_TRANSMIT for name, _t, _v in consts)
-    return Layout(store, full_name, kept, walk.dropped, truncated, transmit, has_header)
+    return Layout(typestore, full_name, kept, walk.dropped, truncated, transmit, has_header)

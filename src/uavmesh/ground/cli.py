@@ -167,7 +167,7 @@ def run_link_stats(args: argparse.Namespace) -> int:
 def run_export(args: argparse.Namespace) -> int:
     from uavmesh.ground.errors import StoreUrlError
     from uavmesh.ground.export import export_csv, export_mcap
-    from uavmesh.msgs import load_store
+    from uavmesh.msgs import load_typestore
 
     try:
         store = _open_for_reading(args.db)
@@ -175,7 +175,7 @@ def run_export(args: argparse.Namespace) -> int:
         return _usage_error("export", str(exc))
     with store:
         if args.mcap is not None:
-            count = export_mcap(store, args.mcap, load_store(args.msg_path))
+            count = export_mcap(store, args.mcap, load_typestore(args.msg_path))
             print(f"{count} messages -> {args.mcap}", file=sys.stderr)
         else:
             paths = export_csv(store, args.csv)

@@ -1,8 +1,8 @@
 """The ingest pipeline shared by the live station and replay: frame -> session -> store.
 
 :meth:`Ingestor.receive` records the frame in the capture (if any), runs it through the link
-endpoint (ground session plus downlink senders), queues the sample or link event for the
-batch writer and returns link's :class:`~uavmesh.link.ground_session.Received`, whose
+endpoint (receiver session plus downlink senders), queues the sample or link event for the
+batch writer and returns link's :class:`~uavmesh.link.receiver.Received`, whose
 ``replies`` the caller sends back (live) or discards (replay).
 """
 
@@ -17,7 +17,7 @@ from uavmesh.ground.schema import EventKind, LinkEvent, Sample
 from uavmesh.ground.writer import BatchWriter
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.frames import BadFrame, DataFrame, SpecFrame, format_address
-from uavmesh.link.ground_session import GroundSession, Outcome, Received
+from uavmesh.link.receiver import Outcome, Received, ReceiverSession
 
 log = logging.getLogger(__name__)
 
@@ -37,9 +37,9 @@ class Ingestor:
         self, endpoint: LinkEndpoint, writer: BatchWriter, *, capture: CaptureWriter | None = None
     ) -> None:
         if endpoint.receiver is None:
-            raise ValueError("the ingest endpoint needs a GroundSession receiver")
+            raise ValueError("the ingest endpoint needs a ReceiverSession")
         self.endpoint = endpoint
-        self.session: GroundSession = endpoint.receiver
+        self.session: ReceiverSession = endpoint.receiver
         self.writer = writer
         self.capture = capture
         if capture is not None:  # the capture reaches the OS with every batch

@@ -1,6 +1,6 @@
 """Replay a capture into a store at full speed, exactly as if it were arriving live.
 
-Every frame runs through a fresh ground session whose clock reads the frame's receive time,
+Every frame runs through a fresh receiver session whose clock reads the frame's receive time,
 so registrations, rate-limited replies, restart detection and the replay window behave as
 they did live; the replies are computed and discarded. Bad capture lines are counted,
 logged with their line number and skipped.
@@ -22,7 +22,7 @@ from uavmesh.ground.ingest import Ingestor
 from uavmesh.ground.store import Store
 from uavmesh.ground.writer import MAX_DELAY_S, MAX_ROWS, BatchWriter, Commit
 from uavmesh.link.endpoint import LinkEndpoint
-from uavmesh.link.ground_session import GroundSession
+from uavmesh.link.receiver import ReceiverSession
 from uavmesh.link.signing import Signer
 
 log = logging.getLogger(__name__)
@@ -52,8 +52,8 @@ def make_ingestor(
     address: int | None = None, max_payload: int = 256, max_rows: int = MAX_ROWS,
     max_delay: float = MAX_DELAY_S, on_commit: Callable[[Commit], None] | None = None,
 ) -> Ingestor:
-    """A ground session, endpoint and batch writer on ``store``, wired into one ingestor."""
-    session = GroundSession(typestore, clock, max_payload=max_payload, signer=signer,
+    """A receiver session, endpoint and batch writer on ``store``, wired into one ingestor."""
+    session = ReceiverSession(typestore, clock, max_payload=max_payload, signer=signer,
                             address=address)
     writer = BatchWriter(store, max_rows=max_rows, max_delay=max_delay, on_commit=on_commit)
     return Ingestor(LinkEndpoint(session, signer=signer), writer)

@@ -46,9 +46,9 @@ def _signer(config: GroundConfig) -> Any:
 
 
 def _typestore(args: argparse.Namespace, config: GroundConfig) -> Any:
-    from uavmesh.msgs import load_store
+    from uavmesh.msgs import load_typestore
 
-    return load_store([*config.messages.paths, *args.msg_path])
+    return load_typestore([*config.messages.paths, *args.msg_path])
 
 
 def run_replay(args: argparse.Namespace) -> int:

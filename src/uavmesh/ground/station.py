@@ -1,6 +1,6 @@
 """The live ground station: radio in, rows out, plans back up.
 
-:class:`GroundStation` owns the link endpoint (ground session for every UAV's uplink, one
+:class:`GroundStation` owns the link endpoint (receiver session for every UAV's uplink, one
 sender per UAV for the downlink), the batch writer on a store and the optional capture. The
 transport's receive callback only queues the payload; one ingest thread decodes, stores,
 answers (acks, ``3``, ``1,<code>``) and sends due downlink frames, so the radio thread is
@@ -33,9 +33,9 @@ from uavmesh.ground.store import Store
 from uavmesh.ground.writer import MAX_DELAY_S, MAX_ROWS, BatchWriter, Commit
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.frames import format_address
-from uavmesh.link.ground_session import GroundSession
+from uavmesh.link.receiver import ReceiverSession
+from uavmesh.link.sender import SenderSession
 from uavmesh.link.signing import Signer
-from uavmesh.link.uav_session import UavSession
 from uavmesh.msgs import resolve_type
 from uavmesh.radio import DeliveryError, DeliveryStatus, Transport
 
@@ -103,7 +103,7 @@ class GroundStation:
         self._to_gps = to_gps
         self.max_payload = transport.max_payload
         self.address = int(transport.address)
-        session = GroundSession(typestore, self._clock, max_payload=self.max_payload,
+        session = ReceiverSession(typestore, self._clock, max_payload=self.max_payload,
                                 signer=signer, address=self.address)
         self.endpoint = LinkEndpoint(session, signer=signer)
         self.session = session
@@ -250,15 +250,17 @@ class GroundStation:
             self._send_due()
         return frame is not None
 
-    def _sender(self, address: int) -> UavSession:
+    def _sender(self, address: int) -> SenderSession:
         sender = self.endpoint.sender(address)
         if sender is None:
-            sender = UavSession(self.hostname, self._clock, max_payload=self.max_payload,
+            sender = SenderSession(self.hostname, self._clock, max_payload=self.max_payload,
                                 signer=self.signer, address=self.address, peer=address)
             self.endpoint.add_sender(address, sender)
         return sender
 
-    def _downlink_code(self, sender: UavSession, topic: str, type_name: str) -> tuple[Layout, int]:
+    def _downlink_code(
+        self, sender: SenderSession, topic: str, type_name: str
+    ) -> tuple[Layout, int]:
         full = resolve_type(self.typestore, type_name)
         code = sender.code_for(topic)
         if code is not None:

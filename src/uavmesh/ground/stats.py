@@ -3,7 +3,7 @@
 Per (uav, topic): ``packets`` (stored rows), ``drops`` (gaps in the 8-bit ``seq`` of the rows
 in sample-time order, see :func:`count_drops`), ``duplicates`` (link events), delay statistics.
 Per UAV (``topic="*"``): the same over all its topics, plus ``bad_frames`` and
-``unknown_code`` from the link events (which the ground session recorded).
+``unknown_code`` from the link events (which the receiver session recorded).
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 - :mod:`~uavmesh.link.frames`: the six frames, byte-exact ``encode`` / never-raising ``decode``.
 - :mod:`~uavmesh.link.signing`: the optional 8-byte HMAC trailer and key loading.
-- :class:`UavSession`: the sender role (hostname, specs with back-off, data after ack).
-- :class:`GroundSession`: the receiver role (registrations, acks, counters, samples).
+- :class:`SenderSession`: the sender role (hostname, specs with back-off, data after ack).
+- :class:`ReceiverSession`: the receiver role (registrations, acks, counters, samples).
 - :class:`LinkEndpoint`: one node running both roles (uplink and downlink).
 
 Sessions are pure state machines on an injected :class:`~uavmesh.clock.Clock`; they do no I/O.
@@ -34,18 +34,18 @@ from uavmesh.link.frames import (
     valid_text,
     valid_type_name,
 )
-from uavmesh.link.ground_session import (
+from uavmesh.link.receiver import (
     CodeStats,
-    GroundSession,
     Outcome,
     Received,
+    ReceiverSession,
     Registration,
     Sample,
     SourceStats,
 )
+from uavmesh.link.sender import Backoff, SenderSession, SenderStats, SensorState
 from uavmesh.link.signing import Signer, generate_key, load_key, load_signer, parse_key
 from uavmesh.link.tracker import SeqTracker, Verdict
-from uavmesh.link.uav_session import Backoff, SenderStats, SensorState, UavSession
 
 __all__ = [
     "MAX_TEXT",
@@ -60,15 +60,16 @@ __all__ = [
     "DataFrame",
     "Frame",
     "FrameError",
-    "GroundSession",
     "HostnameFrame",
     "LinkEndpoint",
     "LinkError",
     "Outcome",
     "Reason",
     "Received",
+    "ReceiverSession",
     "Registration",
     "Sample",
+    "SenderSession",
     "SenderStats",
     "SensorState",
     "SeqTracker",
@@ -77,7 +78,6 @@ __all__ = [
     "SigningError",
     "SourceStats",
     "SpecFrame",
-    "UavSession",
     "UnknownHostnameFrame",
     "UnknownSensorFrame",
     "Verdict",

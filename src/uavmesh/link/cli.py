@@ -174,11 +174,11 @@ def _signing(args: argparse.Namespace) -> tuple[Signer | None, int | None]:
 def _layout(args: argparse.Namespace, type_name: str, signer: Signer | None) -> Layout:
     from uavmesh.codec import SIGNATURE_SIZE, compile_layout
     from uavmesh.errors import UavmeshError
-    from uavmesh.msgs import load_store
+    from uavmesh.msgs import load_typestore
 
     trailer = SIGNATURE_SIZE if signer is not None else 0
     try:
-        return compile_layout(load_store(args.msg_path), type_name, args.max_payload, trailer)
+        return compile_layout(load_typestore(args.msg_path), type_name, args.max_payload, trailer)
     except UavmeshError as exc:
         raise _UsageError(str(exc)) from None
 

@@ -2,12 +2,12 @@
 
 Data flows both ways over the same handshake (DESIGN §2): the UAV sends samples to the
 ground; the ground sends plans to each UAV. Each direction has a *sender* (a
-:class:`~uavmesh.link.uav_session.UavSession`: hostname, specs, back-off, data) and a
-*receiver* (a :class:`~uavmesh.link.ground_session.GroundSession`: registrations, acks,
+:class:`~uavmesh.link.sender.SenderSession`: hostname, specs, back-off, data) and a
+*receiver* (a :class:`~uavmesh.link.receiver.ReceiverSession`: registrations, acks,
 counters, samples). A node holds one receiver and one sender per peer it sends to:
 
-- a UAV: receiver for the ground's downlink, ``add_sender(ground_address, UavSession("uav1"))``;
-- the ground: receiver for all uplinks, ``add_sender(uav_address, UavSession("ground"))`` per
+- a UAV: receiver for the ground's downlink, ``add_sender(ground_address, SenderSession("uav1"))``;
+- the ground: receiver for all uplinks, ``add_sender(uav_address, SenderSession("ground"))`` per
   UAV it sends plans to.
 
 Demultiplexing is by frame kind, after one signature check: ack, unknown-sensor and
@@ -22,9 +22,9 @@ import logging
 
 from uavmesh.link.errors import SessionError
 from uavmesh.link.frames import SENDER_FRAMES, BadFrame, Frame, decode, format_address
-from uavmesh.link.ground_session import GroundSession, Outcome, Received
+from uavmesh.link.receiver import Outcome, Received, ReceiverSession
+from uavmesh.link.sender import SenderSession
 from uavmesh.link.signing import Signer
-from uavmesh.link.uav_session import UavSession
 
 log = logging.getLogger(__name__)
 
@@ -36,15 +36,15 @@ class LinkEndpoint:
     """
 
     def __init__(
-        self, receiver: GroundSession | None = None, *, signer: Signer | None = None
+        self, receiver: ReceiverSession | None = None, *, signer: Signer | None = None
     ) -> None:
         if receiver is not None and receiver.signer is not signer:
             raise SessionError("the receiver must use the endpoint's signer")
         self.receiver = receiver
         self.signer = signer
-        self._senders: dict[int, UavSession] = {}
+        self._senders: dict[int, SenderSession] = {}
 
-    def add_sender(self, peer: int, sender: UavSession) -> None:
+    def add_sender(self, peer: int, sender: SenderSession) -> None:
         """Send to ``peer`` through ``sender``; its answers from ``peer`` are routed to it."""
         if sender.signer is not self.signer:
             raise SessionError("the sender must use the endpoint's signer")
@@ -52,11 +52,11 @@ class LinkEndpoint:
             raise SessionError(f"peer {format_address(peer)} already has a sender")
         self._senders[peer] = sender
 
-    def sender(self, peer: int) -> UavSession | None:
+    def sender(self, peer: int) -> SenderSession | None:
         return self._senders.get(peer)
 
     @property
-    def senders(self) -> dict[int, UavSession]:
+    def senders(self) -> dict[int, SenderSession]:
         return dict(self._senders)
 
     def receive(self, source: int, raw: bytes, rx_time: float | None = None) -> Received:

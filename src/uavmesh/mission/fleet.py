@@ -195,7 +195,7 @@ class EmulatedFleet:
         for i, hostname in enumerate(self.config.hostnames):
             doc = node_document(self.config, self.world, i, self.radios[hostname].port, ground)
             node = UavNode(parse_config(doc), transport=self.transports[hostname],
-                           store=self.typestore, clock=clock, atmosphere=self.world.atmosphere,
+                           typestore=self.typestore, clock=clock, atmosphere=self.world.atmosphere,
                            own_transport=True, simulator=SIMULATOR)
             node.sim.flight.fallback = self.loiter
             recorder = OnboardPlans(node.gps.to_gps_or_nominal)

@@ -108,7 +108,7 @@ class Mission:
 
     def run(self) -> MissionResult:
         from uavmesh.mission.outdir import check_out_dir
-        from uavmesh.msgs import load_store
+        from uavmesh.msgs import load_typestore
         from uavmesh.plan.presets import get_preset
 
         c = self.config
@@ -117,7 +117,7 @@ class Mission:
             raise MissionConfigError(problem)
         c.out_dir.mkdir(parents=True, exist_ok=True)
         world = build_world(get_preset(c.preset), c.uavs, c.seed)
-        typestore = load_store()
+        typestore = load_typestore()
         planner = RoundPlanner(world.preset, c.uavs, c.policy, seed=c.seed,
                                sac_dir=c.sac_policy_dir,
                                loiter=SafeLoiter.for_preset(world.preset, c.loiter_roll_deg))

@@ -6,10 +6,10 @@ The standard types come from the ``rosbags`` type store; bundled custom types li
 
 from uavmesh.msgs.bundled import ROLL_PLAN_TYPE
 from uavmesh.msgs.errors import DuplicateTypeError, MsgDefinitionError, MsgError, UnknownTypeError
-from uavmesh.msgs.store import (
+from uavmesh.msgs.typestore import (
     BUNDLED_DIR,
     find_msg_files,
-    load_store,
+    load_typestore,
     normalize_type_name,
     resolve_type,
 )
@@ -22,7 +22,7 @@ __all__ = [
     "MsgError",
     "UnknownTypeError",
     "find_msg_files",
-    "load_store",
+    "load_typestore",
     "normalize_type_name",
     "resolve_type",
 ]

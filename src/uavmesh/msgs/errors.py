@@ -23,7 +23,7 @@ class DuplicateTypeError(MsgError):
 
 
 class UnknownTypeError(MsgError):
-    """A type name is not in the store; ``suggestions`` holds close names."""
+    """A type name is not in the typestore; ``suggestions`` holds close names."""
 
     def __init__(self, type_name: str, suggestions: list[str]) -> None:
         hint = f" (did you mean: {', '.join(suggestions)}?)" if suggestions else ""

@@ -136,7 +136,7 @@ class SimGps(Sensor):
             east += float(self.rng.normal(0.0, sigma))
             north += float(self.rng.normal(0.0, sigma))
         lat, lon, alt = self.sim.origin.to_geodetic(east, north, self.sim.altitude)
-        status = self.store.types["sensor_msgs/msg/NavSatStatus"](status=0, service=1)
+        status = self.typestore.types["sensor_msgs/msg/NavSatStatus"](status=0, service=1)
         variance = max(sigma, 0.01) ** 2
         msg = self.fix_pub.new(
             status=status,
@@ -152,8 +152,10 @@ class SimGps(Sensor):
         edge = float(round(self._pulse_timer.due))  # the pulse is on the whole UTC second
         jitter = self.config.pps_jitter_s
         system = edge + (float(self.rng.normal(0.0, jitter)) if jitter else 0.0)
-        ref = self.ref_pub.new(time_ref=time_msg(self.store, unix_to_gps(edge)), source="sim.gps")
-        ref.header.stamp = time_msg(self.store, system)
+        ref = self.ref_pub.new(
+            time_ref=time_msg(self.typestore, unix_to_gps(edge)), source="sim.gps"
+        )
+        ref.header.stamp = time_msg(self.typestore, system)
         self.ref_pub.publish(ref)
 
 
@@ -199,7 +201,7 @@ def _at_state_time(sensor: Sensor, msg: Any, state: FlightState) -> Any:
     """Stamp ``msg`` with the time of the flight state it describes, as a real sensor stamps
     its epoch: the flight steps every 0.2 s, so "now" can be up to a step after the position,
     and the ground station locates each measurement by its stamp."""
-    msg.header.stamp = time_msg(sensor.store, state.time)
+    msg.header.stamp = time_msg(sensor.typestore, state.time)
     return msg
 
 

@@ -83,7 +83,7 @@ class Subscription:
 class Bus(Protocol):
     """What sensors, the transmitter and the flight log need from a message bus."""
 
-    store: Typestore
+    typestore: Typestore
 
     def advertise(self, info: PublisherInfo) -> None:
         """Declare a publisher; every ``on_publisher`` callback learns about it."""
@@ -115,8 +115,8 @@ class Bus(Protocol):
 class InProcessBus:
     """A bus inside one process. Thread-safe; delivery runs in the publisher's thread."""
 
-    def __init__(self, store: Typestore) -> None:
-        self.store = store
+    def __init__(self, typestore: Typestore) -> None:
+        self.typestore = typestore
         self._lock = threading.RLock()
         self._subscriptions: list[Subscription] = []
         self._publishers: dict[str, PublisherInfo] = {}

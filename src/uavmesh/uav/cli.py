@@ -116,13 +116,13 @@ def run_uav(args: argparse.Namespace) -> int:
 
 
 def run_new_sensor(args: argparse.Namespace) -> int:
-    from uavmesh.msgs import MsgError, load_store
+    from uavmesh.msgs import MsgError, load_typestore
     from uavmesh.uav.errors import NewSensorError
     from uavmesh.uav.newsensor import generate_sensor
 
     try:
-        store = load_store(args.msg_path)
-        made = generate_sensor(store, args.name, args.type_name, args.topic, args.dir)
+        typestore = load_typestore(args.msg_path)
+        made = generate_sensor(typestore, args.name, args.type_name, args.topic, args.dir)
     except (NewSensorError, MsgError) as exc:
         _error("new-sensor", exc)
         return EXIT_USAGE

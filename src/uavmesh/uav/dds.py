@@ -75,8 +75,8 @@ def _idl_base(base: str, bound: int) -> Any:
 class IdlTypes:
     """Cyclone DDS IDL classes generated on demand from a rosbags type store."""
 
-    def __init__(self, store: Typestore) -> None:
-        self.store = store
+    def __init__(self, typestore: Typestore) -> None:
+        self.typestore = typestore
         self._classes: dict[str, type] = {}
         self._lock = threading.RLock()
 
@@ -103,7 +103,7 @@ class IdlTypes:
     def _build(self, type_name: str) -> type:
         from cyclonedds.idl import make_idl_struct
 
-        fields = self.store.fielddefs[type_name][1]
+        fields = self.typestore.fielddefs[type_name][1]
         annotations = {name: self._field_type(desc) for name, desc in fields}
         if not annotations:  # ROS 2 gives empty messages one uint8 member
             annotations = {"structure_needs_at_least_one_member": _idl_types().uint8}
@@ -130,15 +130,15 @@ class DdsBus(InProcessBus):
 
     def __init__(
         self,
-        store: Typestore,
+        typestore: Typestore,
         *,
         domain_id: int = 0,
         clock: Clock | None = None,
     ) -> None:
-        super().__init__(store)
+        super().__init__(typestore)
         self.domain_id = domain_id
         self.clock = clock or SystemClock()
-        self.idl = IdlTypes(store)
+        self.idl = IdlTypes(typestore)
         self.received = 0
         self.unknown_types: set[str] = set()
         self._participant: Any = None
@@ -301,7 +301,7 @@ class DdsBus(InProcessBus):
             type_name = type_from_dds(sample.type_name or "")
             if topic is None or type_name is None:
                 continue
-            if type_name not in self.store.fielddefs:
+            if type_name not in self.typestore.fielddefs:
                 if type_name not in self.unknown_types:
                     self.unknown_types.add(type_name)
                     log.warning(
@@ -336,7 +336,7 @@ class DdsBus(InProcessBus):
         if not hasattr(sample, "serialize"):
             return  # an invalid sample (instance disposed / writer gone)
         cdr = bytes(sample.serialize(use_version_2=False))
-        msg = self.store.deserialize_cdr(cdr, type_name)
+        msg = self.typestore.deserialize_cdr(cdr, type_name)
         info = self.publisher(topic)
         local = info.local if info is not None else False
         self.received += 1

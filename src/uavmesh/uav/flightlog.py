@@ -86,7 +86,7 @@ class FlightLog:
     def __init__(
         self,
         directory: Path,
-        store: Typestore,
+        typestore: Typestore,
         *,
         hostname: str = "",
         clock: Clock | None = None,
@@ -95,7 +95,7 @@ class FlightLog:
         metadata: dict[str, str] | None = None,
     ) -> None:
         self.directory = Path(directory)
-        self.store = store
+        self.typestore = typestore
         self.hostname = hostname
         self.clock = clock or SystemClock()
         self.rotate_bytes = max(4096, rotate_bytes)
@@ -194,7 +194,8 @@ class FlightLog:
 
     def _definition(self, type_name: str) -> str:
         if type_name not in self._definitions:
-            self._definitions[type_name] = self.store.generate_msgdef(type_name, ros_version=2)[0]
+            definition = self.typestore.generate_msgdef(type_name, ros_version=2)[0]
+            self._definitions[type_name] = definition
         return self._definitions[type_name]
 
     def _channel(self, current: _OpenFile, topic: str, type_name: str) -> int:

@@ -16,10 +16,10 @@ TIME_TYPE = "builtin_interfaces/msg/Time"
 TIME_REFERENCE_TYPE = "sensor_msgs/msg/TimeReference"
 
 
-def time_msg(store: Typestore, seconds: float) -> Any:
+def time_msg(typestore: Typestore, seconds: float) -> Any:
     """A ``builtin_interfaces/msg/Time`` for ``seconds``."""
     sec, nsec = stamp_from_gps(seconds)
-    return store.types[TIME_TYPE](sec=sec, nanosec=nsec)
+    return typestore.types[TIME_TYPE](sec=sec, nanosec=nsec)
 
 
 def time_seconds(stamp: Any) -> float:
@@ -27,9 +27,9 @@ def time_seconds(stamp: Any) -> float:
     return float(stamp.sec) + float(stamp.nanosec) * 1e-9
 
 
-def has_header(store: Typestore, type_name: str) -> bool:
+def has_header(typestore: Typestore, type_name: str) -> bool:
     """Whether ``type_name``'s first field is a ``std_msgs/Header header`` (DESIGN §1)."""
-    fields = store.fielddefs[type_name][1]
+    fields = typestore.fielddefs[type_name][1]
     return any(
         name == "header" and node == Nodetype.NAME and detail == HEADER_TYPE
         for name, (node, detail) in fields
@@ -54,27 +54,28 @@ def _coerce(desc: tuple[Any, Any], value: Any) -> Any:
     return value
 
 
-def new_message(store: Typestore, type_name: str, **fields: Any) -> Any:
+def new_message(typestore: Typestore, type_name: str, **fields: Any) -> Any:
     """An instance of ``type_name`` with ``fields`` set and every other field at its default.
 
     Primitive-array fields accept lists. Unknown field names raise :class:`PublishError`.
     """
     try:
-        fielddefs = dict(store.fielddefs[type_name][1])
+        fielddefs = dict(typestore.fielddefs[type_name][1])
     except KeyError as exc:
         raise PublishError(f"unknown message type {type_name!r}") from exc
     unknown = set(fields) - set(fielddefs)
     if unknown:
         raise PublishError(f"{type_name} has no field(s) {', '.join(sorted(unknown))}")
     values = {
-        name: _coerce(desc, fields[name]) if name in fields else field_default(store, desc)
+        name: _coerce(desc, fields[name]) if name in fields else field_default(typestore, desc)
         for name, desc in fielddefs.items()
     }
-    return store.types[type_name](**values)
+    return typestore.types[type_name](**values)
 
 
-def stamped(store: Typestore, type_name: str, stamp: float, **fields: Any) -> Any:
+def stamped(typestore: Typestore, type_name: str, stamp: float, **fields: Any) -> Any:
     """:func:`new_message` with ``header.stamp`` = ``stamp`` unless a header is given."""
-    if "header" not in fields and has_header(store, type_name):
-        fields["header"] = store.types[HEADER_TYPE](stamp=time_msg(store, stamp), frame_id="")
-    return new_message(store, type_name, **fields)
+    if "header" not in fields and has_header(typestore, type_name):
+        header = typestore.types[HEADER_TYPE]
+        fields["header"] = header(stamp=time_msg(typestore, stamp), frame_id="")
+    return new_message(typestore, type_name, **fields)

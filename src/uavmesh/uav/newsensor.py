@@ -180,10 +180,10 @@ def _type_text(desc: tuple[Any, Any]) -> str:
     return f"{inner}[{detail[1]}]" if node == Nodetype.ARRAY else f"{inner}[]"
 
 
-def field_lines(store: Typestore, type_name: str) -> tuple[list[str], bool]:
+def field_lines(typestore: Typestore, type_name: str) -> tuple[list[str], bool]:
     """The body lines of ``read()`` and whether the type has a header (stamped for you)."""
     lines, header = [], False
-    for name, desc in store.fielddefs[type_name][1]:
+    for name, desc in typestore.fielddefs[type_name][1]:
         if name == "header" and desc == (Nodetype.NAME, HEADER_TYPE):
             header = True
             continue
@@ -198,11 +198,11 @@ def field_lines(store: Typestore, type_name: str) -> tuple[list[str], bool]:
 
 
 def generate_sensor(
-    store: Typestore, name: str, type_name: str, topic: str, directory: Path
+    typestore: Typestore, name: str, type_name: str, topic: str, directory: Path
 ) -> GeneratedSensor:
     """Write ``<dir>/<module>.py`` and ``<dir>/test_<module>.py``; refuses existing files."""
     module, cls = names_for(name)
-    full_type = resolve_type(store, type_name)
+    full_type = resolve_type(typestore, type_name)
     if not NAME_RE.match(topic.lstrip("/")):
         raise NewSensorError(f"topic {topic!r} is not 1-64 characters of [A-Za-z0-9_./-]")
     if importlib.util.find_spec(module) is not None:
@@ -213,7 +213,7 @@ def generate_sensor(
     existing = [str(p) for p in (module_path, test_path) if p.exists() or p.is_symlink()]
     if existing:
         raise NewSensorError(f"refusing to overwrite {', '.join(existing)}")
-    lines, header = field_lines(store, full_type)
+    lines, header = field_lines(typestore, full_type)
     note = "\n\n        ``header.stamp`` is set to the node's clock for you." if header else ""
     values = {"cls": cls, "module": module, "type_name": full_type, "topic": topic.lstrip("/")}
     module_text = MODULE_TEMPLATE.format(**values, fields="\n".join(lines), header_note=note)

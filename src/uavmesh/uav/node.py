@@ -28,7 +28,7 @@ from typing import Any
 from rosbags.typesys.store import Typestore
 
 from uavmesh.clock import Clock, ManualClock, ScaledClock, SystemClock
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 from uavmesh.radio import Address, Transport, open_transport
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus
 from uavmesh.uav.codes import TABLE_NAME, CodeTable
@@ -83,7 +83,7 @@ class UavNode:
         *,
         transport: Transport | None = None,
         clock: Clock | None = None,
-        store: Typestore | None = None,
+        typestore: Typestore | None = None,
         bus: Bus | None = None,
         atmosphere: Any = None,
         sensors: Sequence[SensorSpec] | None = None,
@@ -93,7 +93,7 @@ class UavNode:
     ) -> None:
         self.config = config
         self.hostname = config.hostname
-        self.store = store if store is not None else load_store(config.msg_paths)
+        self.typestore = typestore if typestore is not None else load_typestore(config.msg_paths)
         self.clock = clock if clock is not None else default_clock(config)
         self.bus: Bus = bus if bus is not None else self._make_bus()
         self.executor = Executor(self.clock, self.hostname)
@@ -119,14 +119,14 @@ class UavNode:
         if self.config.bus.kind == "dds":
             from uavmesh.uav.dds import DdsBus
 
-            return DdsBus(self.store, domain_id=self.config.bus.domain_id, clock=self.clock)
-        return InProcessBus(self.store)
+            return DdsBus(self.typestore, domain_id=self.config.bus.domain_id, clock=self.clock)
+        return InProcessBus(self.typestore)
 
     def _make_flight_log(self) -> FlightLog:
         cfg = self.config.log
         return FlightLog(
             self.flight_dir,
-            self.store,
+            self.typestore,
             hostname=self.hostname,
             clock=self.clock,
             rotate_bytes=int(cfg.rotate_mb * 1024 * 1024),

@@ -52,8 +52,8 @@ class SensorContext:
     sim: Any = None
 
     @property
-    def store(self) -> Typestore:
-        return self.bus.store
+    def typestore(self) -> Typestore:
+        return self.bus.typestore
 
 
 class Publisher:
@@ -64,17 +64,17 @@ class Publisher:
     ) -> None:
         self.bus = bus
         self.clock = clock
-        self.type_name = resolve_type(bus.store, type_name)
+        self.type_name = resolve_type(bus.typestore, type_name)
         self.topic = check_topic(topic)
         self.local = local
         self.published = 0
-        self._cls = bus.store.types[self.type_name]
+        self._cls = bus.typestore.types[self.type_name]
         self._lock = threading.Lock()
         bus.advertise(PublisherInfo(self.topic, self.type_name, local))
 
     def new(self, **fields: Any) -> Any:
         """A message of this publisher's type: ``fields`` set, the rest default, stamped now."""
-        return stamped(self.bus.store, self.type_name, self.clock.now(), **fields)
+        return stamped(self.bus.typestore, self.type_name, self.clock.now(), **fields)
 
     def publish(self, msg: Any) -> None:
         """Publish ``msg`` (an instance of this publisher's rosbags type)."""
@@ -82,7 +82,7 @@ class Publisher:
             got = getattr(msg, "__msgtype__", type(msg).__name__)
             raise PublishError(f"{self.topic}: expected a {self.type_name}, got {got}")
         try:
-            cdr = bytes(self.bus.store.serialize_cdr(msg, self.type_name))
+            cdr = bytes(self.bus.typestore.serialize_cdr(msg, self.type_name))
         except Exception as exc:  # rosbags raises several types for bad field values
             raise PublishError(f"{self.topic}: cannot serialize {self.type_name}: {exc}") from exc
         with self._lock:
@@ -143,7 +143,7 @@ class Sensor:
         self, type_name: str, topic: str, callback: Callable[[Any], None]
     ) -> Subscription:
         """Call ``callback(msg)`` for each message on ``topic`` (e.g. an uplinked plan)."""
-        full = resolve_type(self.context.store, type_name)
+        full = resolve_type(self.context.typestore, type_name)
 
         def deliver(message: BusMessage) -> None:
             try:
@@ -164,8 +164,8 @@ class Sensor:
         return self.context.clock
 
     @property
-    def store(self) -> Typestore:
-        return self.context.store
+    def typestore(self) -> Typestore:
+        return self.context.typestore
 
     # -- lifecycle hooks -----------------------------------------------------------------------
 

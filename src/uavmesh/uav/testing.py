@@ -18,7 +18,7 @@ from rosbags.typesys.store import Typestore
 
 from uavmesh.clock import ManualClock
 from uavmesh.codec import Layout, compile_layout
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 from uavmesh.uav.bus import BusMessage, InProcessBus
 from uavmesh.uav.executor import Executor
 from uavmesh.uav.sensor import Sensor, SensorContext, SensorRunner
@@ -36,15 +36,15 @@ class SensorHarness:
         *,
         name: str | None = None,
         kind: str | None = None,
-        store: Typestore | None = None,
+        typestore: Typestore | None = None,
         clock: ManualClock | None = None,
         sim: Any = None,
         start: bool = True,
         **config: Any,
     ) -> None:
-        self.store = store if store is not None else load_store()
+        self.typestore = typestore if typestore is not None else load_typestore()
         self.clock = clock if clock is not None else ManualClock(HARNESS_START)
-        self.bus = InProcessBus(self.store)
+        self.bus = InProcessBus(self.typestore)
         self.executor = Executor(self.clock, name or sensor_cls.__name__)
         self.received: list[BusMessage] = []
         self.bus.subscribe(None, self.received.append)
@@ -94,7 +94,7 @@ class SensorHarness:
 
     def layout(self, topic: str, max_payload: int = 256) -> Layout:
         """The wire layout the transmitter would compile for ``topic``."""
-        return compile_layout(self.store, self.topics()[topic], max_payload)
+        return compile_layout(self.typestore, self.topics()[topic], max_payload)
 
     def transmittable(self, topic: str, max_payload: int = 256) -> bool:
         """Whether ``topic`` would go on the air (not local, a non-empty layout)."""

@@ -2,7 +2,7 @@
 
 For each publisher the bus reports it compiles the layout with the radio's ``max_payload`` (and
 the signing trailer), takes the topic's code from the persisted :class:`CodeTable`, and
-registers it with the link's :class:`~uavmesh.link.uav_session.UavSession`, which runs the
+registers it with the link's :class:`~uavmesh.link.sender.SenderSession`, which runs the
 handshake (hostname, specs with back-off, data only after the ack, per-code seq, signing).
 Samples are packed at once into bounded per-topic queues (drop-oldest, optional rate limit),
 so a dead radio never blocks a sensor or grows memory; one sender thread drains the queues
@@ -10,7 +10,7 @@ round-robin, converting each sample's system time to GPS time as it goes, and se
 the :class:`~uavmesh.radio.Transport`.
 
 Downlink: frames from the ground that are not answers to our handshake (its hostname, specs,
-data) go to a :class:`~uavmesh.link.ground_session.GroundSession`; decoded samples (plans,
+data) go to a :class:`~uavmesh.link.receiver.ReceiverSession`; decoded samples (plans,
 commands) are published on the bus as local messages for whoever subscribes.
 """
 
@@ -26,9 +26,9 @@ from dataclasses import dataclass
 from uavmesh.clock import Clock, MonotonicClock, SystemClock
 from uavmesh.codec import Layout, PackError, compile_layout
 from uavmesh.link.endpoint import LinkEndpoint
-from uavmesh.link.ground_session import GroundSession, Outcome, Sample
+from uavmesh.link.receiver import Outcome, ReceiverSession, Sample
+from uavmesh.link.sender import Backoff, SenderSession
 from uavmesh.link.signing import Signer
-from uavmesh.link.uav_session import Backoff, UavSession
 from uavmesh.radio import DeliveryError, RadioUnavailableError, Transport, TransportClosedError
 from uavmesh.uav.bus import ORIGIN_DOWNLINK, Bus, BusMessage, PublisherInfo, Subscription
 from uavmesh.uav.codes import CodeTable
@@ -139,7 +139,7 @@ class Transmitter:
             base=self.config.spec_retry_s,
             cap=max(self.config.spec_retry_s, self.config.spec_retry_max_s),
         )
-        self.session = UavSession(
+        self.session = SenderSession(
             hostname,
             self._link_clock,
             max_payload=self.max_payload,
@@ -148,8 +148,8 @@ class Transmitter:
             peer=self.ground,
             backoff=backoff,
         )
-        self.downlink = GroundSession(
-            bus.store,
+        self.downlink = ReceiverSession(
+            bus.typestore,
             self._link_clock,
             max_payload=self.max_payload,
             signer=signer,
@@ -249,7 +249,7 @@ class Transmitter:
 
     def _add_channel(self, info: PublisherInfo) -> None:
         layout = compile_layout(
-            self.bus.store, info.type_name, self.max_payload, self.session.trailer
+            self.bus.typestore, info.type_name, self.max_payload, self.session.trailer
         )
         if not layout.transmit:
             raise CodeTableError("its layout is empty or the type has DONT_TRANSMIT")
@@ -428,7 +428,7 @@ class Transmitter:
 
     def _publish_downlink(self, sample: Sample) -> None:
         msg = sample.message()
-        cdr = bytes(self.bus.store.serialize_cdr(msg, sample.type_name))
+        cdr = bytes(self.bus.typestore.serialize_cdr(msg, sample.type_name))
         self.bus.advertise(PublisherInfo(sample.topic, sample.type_name, True, ORIGIN_DOWNLINK))
         self._downlink_samples += 1
         self.bus.publish(

@@ -16,10 +16,10 @@ from uavmesh.link import (
     DataFrame,
     FrameError,
     HostnameFrame,
+    SenderSession,
     SessionError,
     Signer,
     SpecFrame,
-    UavSession,
     UnknownHostnameFrame,
     UnknownSensorFrame,
     decode,
@@ -29,13 +29,13 @@ from uavmesh.link import (
 GROUND = 0x0013A200400000FF
 
 
-def session(store: Any, clock: ManualClock, *topics: str, **kwargs: Any) -> UavSession:
-    uav = UavSession("uav1", clock, **kwargs)
+def session(typestore: Any, clock: ManualClock, *topics: str, **kwargs: Any) -> SenderSession:
+    uav = SenderSession("uav1", clock, **kwargs)
     trailer = uav.trailer
     types = {"pth": "environ_msgs/msg/Pth", "wind": "environ_msgs/msg/Wind",
              "gas": "environ_msgs/msg/Gas"}
     for topic in topics:
-        uav.add_sensor(topic, compile_layout(store, types[topic], uav.max_payload, trailer))
+        uav.add_sensor(topic, compile_layout(typestore, types[topic], uav.max_payload, trailer))
     return uav
 
 
@@ -43,25 +43,25 @@ def frames(raws: list[bytes]) -> list[Any]:
     return [decode(raw) for raw in raws]
 
 
-def ack(uav: UavSession, code: int) -> list[bytes]:
+def ack(uav: SenderSession, code: int) -> list[bytes]:
     return uav.receive(GROUND, AckFrame(code).encode())
 
 
-def test_hostname_first_then_one_spec_per_sensor(store: Any) -> None:
+def test_hostname_first_then_one_spec_per_sensor(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth", "wind")
+    uav = session(typestore, clock, "pth", "wind")
     sent = frames(uav.poll())
     assert sent[0] == HostnameFrame("uav1")
-    pth = compile_layout(store, "environ_msgs/msg/Pth", 256)
+    pth = compile_layout(typestore, "environ_msgs/msg/Pth", 256)
     assert sent[1] == SpecFrame(4, "environ_msgs/msg/Pth", "pth", pth.digest)
     assert isinstance(sent[2], SpecFrame) and sent[2].code == 5 and sent[2].topic == "wind"
     assert len(sent) == 3
     assert uav.poll() == []  # nothing again until the back-off expires
 
 
-def test_data_only_after_ack_with_per_code_seq(store: Any) -> None:
+def test_data_only_after_ack_with_per_code_seq(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth", "wind")
+    uav = session(typestore, clock, "pth", "wind")
     uav.poll()
     payload = bytes(uav.layout(4).size)
     assert uav.data(4, 10.0, payload) is None
@@ -78,9 +78,9 @@ def test_data_only_after_ack_with_per_code_seq(store: Any) -> None:
     assert (stats.data_sent, stats.gated) == (301, 2)
 
 
-def test_spec_backoff_doubles_to_cap_with_jitter_never_per_sample(store: Any) -> None:
+def test_spec_backoff_doubles_to_cap_with_jitter_never_per_sample(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth")
+    uav = session(typestore, clock, "pth")
     times = []
     payload = bytes(uav.layout(4).size)
     while clock.now() < 60:
@@ -108,10 +108,10 @@ def test_backoff_is_seeded() -> None:
         Backoff(base=0)
 
 
-def test_same_seed_same_schedule(store: Any) -> None:
+def test_same_seed_same_schedule(typestore: Any) -> None:
     def schedule(seed: int) -> list[float]:
         clock = ManualClock()
-        uav = session(store, clock, "pth", seed=seed)
+        uav = session(typestore, clock, "pth", seed=seed)
         out = []
         while clock.now() < 30:
             if uav.poll():
@@ -123,9 +123,9 @@ def test_same_seed_same_schedule(store: Any) -> None:
     assert schedule(1) != schedule(2)
 
 
-def test_hostname_resent_while_unconfirmed_then_never(store: Any) -> None:
+def test_hostname_resent_while_unconfirmed_then_never(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth")
+    uav = session(typestore, clock, "pth")
     hostnames = 0
     for _ in range(400):  # 4 s, no answer
         hostnames += sum(isinstance(f, HostnameFrame) for f in frames(uav.poll()))
@@ -137,9 +137,9 @@ def test_hostname_resent_while_unconfirmed_then_never(store: Any) -> None:
     assert uav.poll() == [] and uav.next_due() is None
 
 
-def test_unknown_sensor_resends_that_spec_and_gates_data(store: Any) -> None:
+def test_unknown_sensor_resends_that_spec_and_gates_data(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth", "wind")
+    uav = session(typestore, clock, "pth", "wind")
     uav.poll()
     ack(uav, 4)
     ack(uav, 5)
@@ -153,9 +153,9 @@ def test_unknown_sensor_resends_that_spec_and_gates_data(store: Any) -> None:
     assert uav.data(5, 1.0, bytes(16)) is not None
 
 
-def test_unknown_hostname_resends_hostname_and_every_spec(store: Any) -> None:
+def test_unknown_hostname_resends_hostname_and_every_spec(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth", "wind")
+    uav = session(typestore, clock, "pth", "wind")
     uav.poll()
     ack(uav, 4)
     ack(uav, 5)
@@ -172,9 +172,9 @@ def test_unknown_hostname_resends_hostname_and_every_spec(store: Any) -> None:
     assert uav.hostname_confirmed and uav.data(4, 1.0, bytes(14)) is not None
 
 
-def test_peer_filter_and_bad_frames(store: Any) -> None:
+def test_peer_filter_and_bad_frames(typestore: Any) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth", peer=GROUND)
+    uav = session(typestore, clock, "pth", peer=GROUND)
     uav.poll()
     assert uav.receive(GROUND + 1, AckFrame(4).encode()) == []
     assert not uav.acked(4)
@@ -184,14 +184,14 @@ def test_peer_filter_and_bad_frames(store: Any) -> None:
     assert stats.bad == {"reserved code": 1} and stats.ignored == 2
 
 
-def test_add_sensor_refuses_what_cannot_be_sent(store: Any) -> None:
+def test_add_sensor_refuses_what_cannot_be_sent(typestore: Any) -> None:
     clock = ManualClock()
-    uav = UavSession("uav1", clock, max_payload=40)
+    uav = SenderSession("uav1", clock, max_payload=40)
     with pytest.raises(SessionError, match="never transmitted"):
-        uav.add_sensor("s", compile_layout(store, "std_msgs/msg/String", 40))
+        uav.add_sensor("s", compile_layout(typestore, "std_msgs/msg/String", 40))
     with pytest.raises(SessionError, match="58-byte frames exceed max payload 40"):
-        uav.add_sensor("p", compile_layout(store, "uavmesh_msgs/msg/RollPlan", 256))
-    pth = compile_layout(store, "environ_msgs/msg/Pth", 40)
+        uav.add_sensor("p", compile_layout(typestore, "uavmesh_msgs/msg/RollPlan", 256))
+    pth = compile_layout(typestore, "environ_msgs/msg/Pth", 40)
     assert uav.add_sensor("pth", pth, code=200) == 200
     with pytest.raises(SessionError, match="already has code"):
         uav.add_sensor("pth", pth)
@@ -204,22 +204,22 @@ def test_add_sensor_refuses_what_cannot_be_sent(store: Any) -> None:
     with pytest.raises(SessionError, match="no sensor"):
         uav.data(4, 0.0, b"")
     with pytest.raises(FrameError, match="hostname"):
-        UavSession("bad name", clock)
+        SenderSession("bad name", clock)
 
 
-def test_codes_skip_control_bytes(store: Any) -> None:
-    uav = UavSession("uav1", ManualClock())
-    layout = compile_layout(store, "environ_msgs/msg/Gas", 256)
+def test_codes_skip_control_bytes(typestore: Any) -> None:
+    uav = SenderSession("uav1", ManualClock())
+    layout = compile_layout(typestore, "environ_msgs/msg/Gas", 256)
     codes = [uav.add_sensor(f"t{i}", layout) for i in range(50)]
     assert 48 not in codes and 51 not in codes and codes[44] == 52
 
 
-def test_signed_session_signs_everything(store: Any) -> None:
+def test_signed_session_signs_everything(typestore: Any) -> None:
     signer = Signer(bytes(range(32)))
     with pytest.raises(SessionError, match="own radio address"):
-        UavSession("uav1", ManualClock(), signer=signer)
+        SenderSession("uav1", ManualClock(), signer=signer)
     clock = ManualClock()
-    uav = session(store, clock, "pth", signer=signer, address=0x42)
+    uav = session(typestore, clock, "pth", signer=signer, address=0x42)
     assert uav.trailer == 8
     for raw in uav.poll():
         assert isinstance(decode(raw, source=0x42, signer=signer), HostnameFrame | SpecFrame)
@@ -230,10 +230,10 @@ def test_signed_session_signs_everything(store: Any) -> None:
     assert uav.acked(4)
 
 
-def test_unacked_spec_warns_once(store: Any, caplog: pytest.LogCaptureFixture) -> None:
+def test_unacked_spec_warns_once(typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
     clock = ManualClock()
-    uav = session(store, clock, "pth")
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.uav_session"):
+    uav = session(typestore, clock, "pth")
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.sender"):
         while clock.now() < 120:
             uav.poll()
             clock.advance(0.1)

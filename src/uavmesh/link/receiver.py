@@ -1,7 +1,7 @@
 """The receiver role (DESIGN §2 session rules): what a ground station does with received frames.
 
-Pure and clock-injected: feed it every received payload with :meth:`GroundSession.receive`
-(or decoded frames with :meth:`~GroundSession.handle`); each call returns a :class:`Received`
+Pure and clock-injected: feed it every received payload with :meth:`ReceiverSession.receive`
+(or decoded frames with :meth:`~ReceiverSession.handle`); each call returns a :class:`Received`
 with at most one :class:`Sample` to store and the reply frames to send back to the source.
 
 Per source address it keeps the hostname and the table ``code -> Registration(type, topic,
@@ -179,16 +179,16 @@ class _Source:
         return f"{self.hostname} [{address}]" if self.hostname else f"[{address}]"
 
 
-class GroundSession:
+class ReceiverSession:
     """The receiver state machine for every source that sends to us.
 
-    ``store`` resolves and compiles message types (:func:`uavmesh.msgs.load_store`);
+    ``typestore`` resolves and compiles message types (:func:`uavmesh.msgs.load_typestore`);
     ``address`` is our own radio address (needed with ``signer``: replies are signed).
     """
 
     def __init__(
         self,
-        store: Typestore,
+        typestore: Typestore,
         clock: Clock,
         *,
         max_payload: int = 256,
@@ -201,7 +201,7 @@ class GroundSession:
     ) -> None:
         if signer is not None and address is None:
             raise SessionError("a signed session needs its own radio address")
-        self._store = store
+        self._typestore = typestore
         self._clock = clock
         self.max_payload = max_payload
         self.signer = signer
@@ -421,7 +421,7 @@ class GroundSession:
             return cached
         try:
             result: Layout | str = compile_layout(
-                self._store, type_name, self.max_payload, self.trailer
+                self._typestore, type_name, self.max_payload, self.trailer
             )
         except (UavmeshError, KeyError, ValueError) as exc:
             result = f"cannot compile {type_name}: {exc}"

@@ -15,26 +15,26 @@ from uavmesh.link import (
     AckFrame,
     BadFrame,
     DataFrame,
-    GroundSession,
     HostnameFrame,
     Outcome,
     Reason,
+    ReceiverSession,
     Signer,
     SpecFrame,
     UnknownSensorFrame,
     decode,
     encode,
 )
-from uavmesh.msgs import load_store
+from uavmesh.msgs import load_typestore
 
 UAV = 0x0013A20040000001
 PTH = "environ_msgs/msg/Pth"
 
 
-def registered(store: Any, clock: ManualClock | None = None, **kwargs: Any) -> GroundSession:
-    ground = GroundSession(store, clock or ManualClock(), **kwargs)
+def registered(typestore: Any, clock: ManualClock | None = None, **kwargs: Any) -> ReceiverSession:
+    ground = ReceiverSession(typestore, clock or ManualClock(), **kwargs)
     ground.receive(UAV, b"2,uav1")
-    layout = compile_layout(store, PTH, 256)
+    layout = compile_layout(typestore, PTH, 256)
     result = ground.receive(UAV, SpecFrame.for_layout(4, "pth", layout).encode())
     assert result.outcome is Outcome.REGISTERED and result.replies == (b"0,\x04",)
     return ground
@@ -44,8 +44,8 @@ def data(seq: int, gps_time: float, payload: bytes = bytes(14), code: int = 4) -
     return DataFrame(code, seq, gps_time, payload).encode()
 
 
-def test_sample_carries_what_a_row_needs(store: Any) -> None:
-    ground = registered(store)
+def test_sample_carries_what_a_row_needs(typestore: Any) -> None:
+    ground = registered(typestore)
     payload = struct.pack("<Hfff", 7, 1013.25, 21.5, 40.0)
     result = ground.receive(UAV, data(0, 1_400_000_000.5, payload), rx_time=1_400_000_000.75)
     sample = result.sample
@@ -58,27 +58,27 @@ def test_sample_carries_what_a_row_needs(store: Any) -> None:
                                "humidity": 40.0}
     msg = sample.message()
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1_400_000_000, 500_000_000)
-    assert sample.layout.digest == compile_layout(store, PTH, 256).digest
+    assert sample.layout.digest == compile_layout(typestore, PTH, 256).digest
     assert ground.hostname(UAV) == "uav1" and ground.address_of("uav1") == UAV
     assert set(ground.registrations(UAV)) == {4}
 
 
-def test_rx_time_defaults_to_the_clock(store: Any) -> None:
+def test_rx_time_defaults_to_the_clock(typestore: Any) -> None:
     clock = ManualClock(5.0)
-    ground = registered(store, clock)
+    ground = registered(typestore, clock)
     assert ground.receive(UAV, data(0, 1.0)).sample.rx_time == 5.0  # type: ignore[union-attr]
 
 
-def test_unknown_address_answered_with_3_rate_limited(store: Any) -> None:
+def test_unknown_address_answered_with_3_rate_limited(typestore: Any) -> None:
     clock = ManualClock()
-    ground = GroundSession(store, clock)
+    ground = ReceiverSession(typestore, clock)
     result = ground.receive(UAV, data(0, 1.0))
     assert result.outcome is Outcome.UNKNOWN_SOURCE and result.replies == (b"3",)
     assert ground.receive(UAV, data(1, 1.1)).replies == ()  # a burst gets one answer
     clock.advance(0.5)
     assert ground.receive(UAV, data(2, 1.2)).replies == (b"3",)
     assert ground.receive(UAV + 1, data(0, 1.0)).replies == (b"3",)  # per source
-    spec = SpecFrame.for_layout(4, "pth", compile_layout(store, PTH, 256)).encode()
+    spec = SpecFrame.for_layout(4, "pth", compile_layout(typestore, PTH, 256)).encode()
     clock.advance(0.5)
     refused = ground.receive(UAV, spec)  # a spec before the hostname is not registered
     assert refused.outcome is Outcome.UNKNOWN_SOURCE and refused.replies == (b"3",)
@@ -86,9 +86,9 @@ def test_unknown_address_answered_with_3_rate_limited(store: Any) -> None:
     assert ground.stats()[UAV].unknown_source == 4
 
 
-def test_unknown_code_answered_with_1(store: Any) -> None:
+def test_unknown_code_answered_with_1(typestore: Any) -> None:
     clock = ManualClock()
-    ground = registered(store, clock)
+    ground = registered(typestore, clock)
     result = ground.receive(UAV, data(0, 1.0, code=9))
     assert result.outcome is Outcome.UNKNOWN_CODE
     assert result.replies == (UnknownSensorFrame(9).encode(),) == (b"1,\x09",)
@@ -97,12 +97,12 @@ def test_unknown_code_answered_with_1(store: Any) -> None:
 
 
 def test_digest_mismatch_refused_with_a_clear_log_line(
-    store: Any, caplog: pytest.LogCaptureFixture
+    typestore: Any, caplog: pytest.LogCaptureFixture
 ) -> None:
-    ground = GroundSession(store, ManualClock())
+    ground = ReceiverSession(typestore, ManualClock())
     ground.receive(UAV, b"2,uav1")
-    ours = compile_layout(store, PTH, 256).digest_hex
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.ground_session"):
+    ours = compile_layout(typestore, PTH, 256).digest_hex
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
         result = ground.receive(UAV, b"0,4,environ_msgs/msg/Pth,pth,1a2b3c4d")
     assert result.outcome is Outcome.REFUSED and result.replies == ()
     assert ground.registrations(UAV) == {}
@@ -111,48 +111,48 @@ def test_digest_mismatch_refused_with_a_clear_log_line(
     assert "1a2b3c4d" in line and ours in line and "disagree" in line
     # The sender retries with back-off; the repeats are not warned again.
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.ground_session"):
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
         ground.receive(UAV, b"0,4,environ_msgs/msg/Pth,pth,1a2b3c4d")
     assert caplog.records == []
     assert ground.receive(UAV, data(0, 1.0)).outcome is Outcome.UNKNOWN_CODE
 
 
-def test_truncated_layout_from_a_smaller_radio_is_a_mismatch(store: Any) -> None:
-    ground = GroundSession(store, ManualClock(), max_payload=256)
+def test_truncated_layout_from_a_smaller_radio_is_a_mismatch(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock(), max_payload=256)
     ground.receive(UAV, b"2,uav1")
-    small = compile_layout(store, "uavmesh_msgs/msg/RollPlan", 40)
+    small = compile_layout(typestore, "uavmesh_msgs/msg/RollPlan", 40)
     assert small.truncated
     spec = SpecFrame.for_layout(4, "plan", small).encode()
     assert ground.receive(UAV, spec).outcome is Outcome.REFUSED
-    signed_ground = GroundSession(store, ManualClock(), max_payload=40 + 8,
+    signed_ground = ReceiverSession(typestore, ManualClock(), max_payload=40 + 8,
                                   signer=Signer(bytes(16)), address=1)
     assert signed_ground.trailer == 8  # signing shrinks the budget by the trailer
 
 
-def test_different_definition_refused(store: Any, tmp_path: Path) -> None:
+def test_different_definition_refused(typestore: Any, tmp_path: Path) -> None:
     pkg = tmp_path / "environ2_msgs" / "msg"
     pkg.mkdir(parents=True)
     (pkg / "Pth.msg").write_text("std_msgs/Header header\nuint16 serial\nfloat32 pressure\n")
     (pkg / "Quiet.msg").write_text("uint8 DONT_TRANSMIT=1\nfloat32 x\n")
-    uav_store = load_store([tmp_path])
-    ground = GroundSession(store, ManualClock())
+    uav_typestore = load_typestore([tmp_path])
+    ground = ReceiverSession(typestore, ManualClock())
     ground.receive(UAV, b"2,uav1")
-    other = compile_layout(uav_store, "environ2_msgs/msg/Pth", 256)
+    other = compile_layout(uav_typestore, "environ2_msgs/msg/Pth", 256)
     assert ground.receive(UAV, SpecFrame.for_layout(4, "p", other).encode()).outcome is (
         Outcome.REFUSED)  # the ground has no such type
     fake = SpecFrame(5, PTH, "pth", other.digest)  # same name, other fields
     assert ground.receive(UAV, fake.encode()).outcome is Outcome.REFUSED
-    quiet_ground = GroundSession(uav_store, ManualClock())
+    quiet_ground = ReceiverSession(uav_typestore, ManualClock())
     quiet_ground.receive(UAV, b"2,uav1")
-    quiet = compile_layout(uav_store, "environ2_msgs/msg/Quiet", 256)
+    quiet = compile_layout(uav_typestore, "environ2_msgs/msg/Quiet", 256)
     assert not quiet.transmit
     assert quiet_ground.receive(UAV, SpecFrame.for_layout(6, "q", quiet).encode()).outcome is (
         Outcome.REFUSED)
 
 
-def test_bad_frames_counted_by_reason(store: Any, caplog: pytest.LogCaptureFixture) -> None:
-    ground = registered(store)
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.ground_session"):
+def test_bad_frames_counted_by_reason(typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
+    ground = registered(typestore)
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
         for raw in (b"", b"\x01", b"2,a b", b"2,a b", data(0, 1.0, b"short")):
             assert ground.receive(UAV, raw).outcome is Outcome.BAD
     stats = ground.stats()[UAV]
@@ -162,14 +162,14 @@ def test_bad_frames_counted_by_reason(store: Any, caplog: pytest.LogCaptureFixtu
     assert caplog.text.count("bad frame from uav1") == 4  # once per reason
 
 
-def test_sender_role_frames_are_left_for_an_endpoint(store: Any) -> None:
-    ground = registered(store)
+def test_sender_role_frames_are_left_for_an_endpoint(typestore: Any) -> None:
+    ground = registered(typestore)
     for raw in (b"0,\x04", b"1,\x04", b"3"):
         assert ground.receive(UAV, raw).outcome is Outcome.CONTROL
 
 
-def test_counts_drops_duplicates_late(store: Any) -> None:
-    ground = registered(store)
+def test_counts_drops_duplicates_late(typestore: Any) -> None:
+    ground = registered(typestore)
     outcomes = [ground.receive(UAV, data(s % 256, 1.0 + s)).outcome
                 for s in (0, 1, 1, 3, 2, 5, 130, 130)]
     assert outcomes.count(Outcome.DUPLICATE) == 2
@@ -177,22 +177,22 @@ def test_counts_drops_duplicates_late(store: Any) -> None:
     assert (code.frames, code.samples, code.drops, code.duplicates, code.late) == (8, 6, 125, 2, 1)
 
 
-def test_late_sample_flagged(store: Any) -> None:
-    ground = registered(store)
+def test_late_sample_flagged(typestore: Any) -> None:
+    ground = registered(typestore)
     for seq in (0, 2):
         ground.receive(UAV, data(seq, float(seq)))
     sample = ground.receive(UAV, data(1, 1.0)).sample
     assert sample is not None and sample.late
 
 
-def test_spec_again_keeps_counts_new_type_replaces(store: Any) -> None:
-    ground = registered(store)
+def test_spec_again_keeps_counts_new_type_replaces(typestore: Any) -> None:
+    ground = registered(typestore)
     ground.receive(UAV, data(0, 1.0))
     ground.receive(UAV, data(2, 2.0))
-    pth = SpecFrame.for_layout(4, "pth", compile_layout(store, PTH, 256)).encode()
+    pth = SpecFrame.for_layout(4, "pth", compile_layout(typestore, PTH, 256)).encode()
     assert ground.receive(UAV, pth).replies == (b"0,\x04",)  # the ack was lost: ack again
     assert ground.stats()[UAV].codes[4].drops == 1
-    wind = compile_layout(store, "environ_msgs/msg/Wind", 256)
+    wind = compile_layout(typestore, "environ_msgs/msg/Wind", 256)
     ground.receive(UAV, SpecFrame.for_layout(4, "wind", wind).encode())
     reg = ground.registrations(UAV)[4]
     assert (reg.topic, reg.type_name) == ("wind", "environ_msgs/msg/Wind")
@@ -202,9 +202,9 @@ def test_spec_again_keeps_counts_new_type_replaces(store: Any) -> None:
     assert set(ground.registrations(UAV)) == {5}
 
 
-def test_new_hostname_forgets_codes(store: Any, caplog: pytest.LogCaptureFixture) -> None:
-    ground = registered(store)
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.ground_session"):
+def test_new_hostname_forgets_codes(typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
+    ground = registered(typestore)
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
         ground.receive(UAV, b"2,uav2")
         ground.receive(UAV + 1, b"2,uav2")
     assert ground.hostname(UAV) == "uav2" and ground.registrations(UAV) == {}
@@ -212,23 +212,24 @@ def test_new_hostname_forgets_codes(store: Any, caplog: pytest.LogCaptureFixture
     assert ground.address_of("uav2") == UAV + 1
 
 
-def test_sender_restart_after_silence_counts_no_drops(store: Any) -> None:
+def test_sender_restart_after_silence_counts_no_drops(typestore: Any) -> None:
     clock = ManualClock()
-    ground = registered(store, clock)
+    ground = registered(typestore, clock)
     for seq in range(200):
         ground.receive(UAV, data(seq, 100.0 + seq * 0.05))
     clock.advance(10)  # reboot: silent, then hostname, spec, data from seq 0
     ground.receive(UAV, b"2,uav1")
-    ground.receive(UAV, SpecFrame.for_layout(4, "pth", compile_layout(store, PTH, 256)).encode())
+    layout = compile_layout(typestore, PTH, 256)
+    ground.receive(UAV, SpecFrame.for_layout(4, "pth", layout).encode())
     for seq in range(5):
         assert ground.receive(UAV, data(seq, 200.0 + seq)).outcome is Outcome.SAMPLE
     code = ground.stats()[UAV].codes[4]
     assert (code.drops, code.resyncs, code.samples) == (0, 1, 205)
 
 
-def test_hostname_while_streaming_is_not_a_restart(store: Any) -> None:
+def test_hostname_while_streaming_is_not_a_restart(typestore: Any) -> None:
     clock = ManualClock()
-    ground = registered(store, clock)
+    ground = registered(typestore, clock)
     for seq in range(10):
         ground.receive(UAV, data(seq, float(seq)))
         clock.advance(0.05)
@@ -237,26 +238,27 @@ def test_hostname_while_streaming_is_not_a_restart(store: Any) -> None:
     assert ground.stats()[UAV].codes[4].drops == 2
 
 
-def test_source_table_is_bounded(store: Any, caplog: pytest.LogCaptureFixture) -> None:
-    ground = GroundSession(store, ManualClock(), max_sources=3)
+def test_source_table_is_bounded(typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
+    ground = ReceiverSession(typestore, ManualClock(), max_sources=3)
     for address in range(10):
         ground.receive(address, b"\x00")
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.ground_session"):
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
         assert ground.receive(99, b"2,late").outcome is Outcome.REFUSED
     assert ground.receive(99, data(0, 1.0)).replies == ()
     assert len(ground.stats()) == 3 and ground.overflow_stats().bad == {"reserved code": 7}
     assert "already tracking 3 sources" in caplog.text
 
 
-def test_signed_ground(store: Any) -> None:
+def test_signed_ground(typestore: Any) -> None:
     signer = Signer(bytes(range(16)))
-    ground = GroundSession(store, ManualClock(), signer=signer, address=0xFF, replay_window=5.0)
+    ground = ReceiverSession(typestore, ManualClock(), signer=signer, address=0xFF,
+                             replay_window=5.0)
 
     def send(frame: Any) -> Any:
         return ground.receive(UAV, encode(frame, source=UAV, signer=signer))
 
     send(HostnameFrame("uav1"))
-    layout = compile_layout(store, PTH, 256, trailer=8)
+    layout = compile_layout(typestore, PTH, 256, trailer=8)
     result = send(SpecFrame.for_layout(4, "pth", layout))
     assert decode(result.replies[0], source=0xFF, signer=signer) == AckFrame(4)
     assert send(DataFrame(4, 0, 100.0, bytes(14))).outcome is Outcome.SAMPLE

@@ -155,15 +155,15 @@ def _referenced_names(
             yield field_name, str(detail)
 
 
-def load_store(msg_paths: Sequence[Path] = ()) -> Typestore:
+def load_typestore(msg_paths: Sequence[Path] = ()) -> Typestore:
     """A recent ROS 2 type store plus the bundled types plus every ``.msg`` under ``msg_paths``.
 
     Raises ``MsgDefinitionError`` (file and line) for a malformed file or an unresolvable field
     type and ``DuplicateTypeError`` when two files, or a file and a standard type, define the
     same name.
     """
-    store = get_typestore(Stores.LATEST)
-    standard = set(store.fielddefs)
+    typestore = get_typestore(Stores.LATEST)
+    standard = set(typestore.fielddefs)
     origin: dict[str, Path] = {}
     pending: dict[str, object] = {}
     lines: dict[str, dict[str, int]] = {}
@@ -191,19 +191,20 @@ def load_store(msg_paths: Sequence[Path] = ()) -> Typestore:
                     lines[name].get(field_name),
                     f"unknown type {ref!r} of field {field_name!r}",
                 )
-    store.register(pending)  # type: ignore[arg-type]
-    return store
+    typestore.register(pending)  # type: ignore[arg-type]
+    return typestore
 
 
-def resolve_type(store: Typestore, type_name: str) -> str:
-    """The store's full name for ``type_name`` (``pkg/Type`` accepted), or ``UnknownTypeError``."""
+def resolve_type(typestore: Typestore, type_name: str) -> str:
+    """The typestore's full name for ``type_name`` (``pkg/Type`` accepted), or
+    ``UnknownTypeError``."""
     full = normalize_type_name(type_name)
-    if full in store.fielddefs:
+    if full in typestore.fielddefs:
         return full
-    suggestions = difflib.get_close_matches(full, list(store.fielddefs), n=3, cutoff=0.6)
+    suggestions = difflib.get_close_matches(full, list(typestore.fielddefs), n=3, cutoff=0.6)
     if not suggestions:
         tail = full.rsplit("/", 1)[-1].lower()
-        suggestions = [n for n in store.fielddefs if n.rsplit("/", 1)[-1].lower() == tail][:3]
+        suggestions = [n for n in typestore.fielddefs if n.rsplit("/", 1)[-1].lower() == tail][:3]
     raise UnknownTypeError(type_name, suggestions)
 
 

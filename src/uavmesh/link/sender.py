@@ -2,13 +2,14 @@
 
 Pure and clock-injected: no I/O, no threads. The owner
 
-- calls :meth:`UavSession.poll` now and then (every few tens of ms, or at
-  :meth:`~UavSession.next_due`) and sends what it returns: the hostname first, then one spec per
-  sensor, then re-sends of whatever is still unanswered, with exponential back-off;
-- feeds it every frame the peer sends (:meth:`~UavSession.receive` for bytes,
-  :meth:`~UavSession.handle` for frames an endpoint already decoded) and sends what those return;
-- calls :meth:`~UavSession.data` (or :meth:`~UavSession.pack`) per sample, which returns the data
-  frame to send or ``None`` while the code is not acknowledged.
+- calls :meth:`SenderSession.poll` now and then (every few tens of ms, or at
+  :meth:`~SenderSession.next_due`) and sends what it returns: the hostname first, then one
+  spec per sensor, then re-sends of whatever is still unanswered, with exponential back-off;
+- feeds it every frame the peer sends (:meth:`~SenderSession.receive` for bytes,
+  :meth:`~SenderSession.handle` for frames an endpoint already decoded) and sends what those
+  return;
+- calls :meth:`~SenderSession.data` (or :meth:`~SenderSession.pack`) per sample, which returns
+  the data frame to send or ``None`` while the code is not acknowledged.
 
 The hostname has no acknowledgement of its own. The ground acknowledges a spec (``0,<code>``)
 or asks for one (``1,<code>``) only for an address whose hostname it knows, so either of those
@@ -128,7 +129,7 @@ class SensorState:
 
 @dataclass(frozen=True)
 class SenderStats:
-    """Counters of a :class:`UavSession`."""
+    """Counters of a :class:`SenderSession`."""
 
     hostname_sends: int
     spec_sends: int
@@ -139,7 +140,7 @@ class SenderStats:
     ignored: int
 
 
-class UavSession:
+class SenderSession:
     """The sender state machine for one peer (a UAV's ground station, or the ground's UAV).
 
     ``address`` is our own 64-bit radio address (needed when ``signer`` is set: tags cover
