@@ -16,7 +16,7 @@ import uavmesh
 
 PACKAGE_ROOT = Path(uavmesh.__file__).parent
 
-BOTTOM = frozenset({"uavmesh", "errors", "msgs", "timescale", "clock"})
+BOTTOM = frozenset({"uavmesh", "_exports", "errors", "msgs", "timescale", "clock"})
 """Importable from everywhere (``uavmesh`` is the package root: ``__version__``)."""
 
 SITS_ON: dict[str, frozenset[str]] = {

@@ -18,11 +18,11 @@ Importing this package registers ``uavmesh/Exploration-v0`` with Gymnasium. Heav
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import gymnasium
 
+from uavmesh._exports import lazy_exports
 from uavmesh.plan.aircraft import MAX_ROLL, MAX_ROLL_DEG, Aircraft, cell_of, on_map, wrap_angle
 from uavmesh.plan.belief import BeliefMap, binary_entropy, footprint_variances
 from uavmesh.plan.env import ENV_ID, ExplorationEnv, make_preset
@@ -122,24 +122,17 @@ __all__ = [
 ]
 
 _LAZY = {
-    "EpisodeResult": "uavmesh.plan.evaluation",
-    "EvalResult": "uavmesh.plan.evaluation",
-    "evaluate": "uavmesh.plan.evaluation",
-    "run_episode": "uavmesh.plan.evaluation",
-    "MultiExplorationEnv": "uavmesh.plan.multi",
-    "fit_wind": "uavmesh.plan.wind_estimate",
-    "wind_rmse": "uavmesh.plan.wind_estimate",
+    "EpisodeResult": "evaluation",
+    "EvalResult": "evaluation",
+    "evaluate": "evaluation",
+    "run_episode": "evaluation",
+    "MultiExplorationEnv": "multi",
+    "fit_wind": "wind_estimate",
+    "wind_rmse": "wind_estimate",
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'uavmesh.plan' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="uavmesh.plan.env:ExplorationEnv")

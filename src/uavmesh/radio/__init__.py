@@ -13,8 +13,9 @@ Addresses are :class:`Address` objects (64-bit ints whose ``str()`` is 16 hex di
 API also accepts plain ints. Payloads are opaque bytes: this layer never looks inside them.
 """
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from uavmesh._exports import lazy_exports
 from uavmesh.radio.address import BROADCAST, DIGI_OUI_PREFIX, Address
 from uavmesh.radio.config import DEFAULT_BAUD, RadioConfig
 from uavmesh.radio.errors import (
@@ -76,11 +77,5 @@ __all__ = [
 if TYPE_CHECKING:
     from uavmesh.radio.xbee import XBeeTransport
 
-
-def __getattr__(name: str) -> Any:
-    # digi-xbee is imported only when XBeeTransport is first used.
-    if name == "XBeeTransport":
-        from uavmesh.radio.xbee import XBeeTransport
-
-        return XBeeTransport
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# digi-xbee is imported only when XBeeTransport is first used.
+__getattr__, __dir__ = lazy_exports(globals(), {"XBeeTransport": "xbee"})
