@@ -12,8 +12,9 @@ import sys
 
 from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
-from uavmesh.ground import Commit, open_store
+from uavmesh.ground import open_store
 from uavmesh.ground.replay import make_ingestor
+from uavmesh.ground.writer import Commit
 from uavmesh.link import DataFrame, HostnameFrame, SpecFrame
 from uavmesh.msgs import load_typestore
 

@@ -8,8 +8,9 @@ from collections.abc import Sequence
 import pytest
 
 from uavmesh.codec import Layout
-from uavmesh.ground import BatchWriter, Commit, LinkEvent, Sample, StoreError
+from uavmesh.ground import LinkEvent, Sample, StoreError
 from uavmesh.ground.store import Store
+from uavmesh.ground.writer import BatchWriter, Commit
 
 from .helpers import pth_series
 

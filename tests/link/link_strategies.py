@@ -5,7 +5,6 @@ from __future__ import annotations
 from hypothesis import strategies as st
 
 from uavmesh.link import (
-    SENSOR_CODES,
     AckFrame,
     DataFrame,
     Frame,
@@ -14,6 +13,7 @@ from uavmesh.link import (
     UnknownHostnameFrame,
     UnknownSensorFrame,
 )
+from uavmesh.link.frames import SENSOR_CODES
 
 codes = st.sampled_from(SENSOR_CODES)
 texts = st.from_regex(r"[A-Za-z0-9_./-]{1,64}", fullmatch=True)

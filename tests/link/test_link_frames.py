@@ -10,7 +10,6 @@ from hypothesis import strategies as st
 
 from tests.link.link_strategies import frames, mutated
 from uavmesh.link import (
-    SENSOR_CODES,
     AckFrame,
     BadFrame,
     DataFrame,
@@ -23,9 +22,8 @@ from uavmesh.link import (
     decode,
     describe,
     encode,
-    format_address,
-    is_sensor_code,
 )
+from uavmesh.link.frames import SENSOR_CODES, format_address, is_sensor_code
 
 DIGEST = bytes.fromhex("1a2b3c4d")
 

@@ -20,8 +20,6 @@ from tests.link.link_strategies import mutated
 from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
-    SENDER_FRAMES,
-    SENSOR_CODES,
     AckFrame,
     BadFrame,
     DataFrame,
@@ -37,6 +35,7 @@ from uavmesh.link import (
     decode,
     encode,
 )
+from uavmesh.link.frames import SENDER_FRAMES, SENSOR_CODES
 from uavmesh.msgs import load_typestore
 
 EXAMPLES = int(os.environ.get("UAVMESH_FUZZ_EXAMPLES", "2000"))

@@ -7,7 +7,7 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavmesh.link import SeqTracker, Verdict
+from uavmesh.link.tracker import SeqTracker, Verdict
 
 
 def feed(tracker: SeqTracker, indices: list[int], period: float = 0.1) -> list[Verdict]:

@@ -2,8 +2,9 @@ from pathlib import Path
 
 import pytest
 
-from uavmesh.uav import CodeTable, CodeTableError, TopicQueue
-from uavmesh.uav.codes import SENSOR_CODES
+from uavmesh.uav import CodeTableError
+from uavmesh.uav.codes import SENSOR_CODES, CodeTable
+from uavmesh.uav.queues import TopicQueue
 
 
 def test_codes_are_stable_across_restarts(tmp_path: Path) -> None:

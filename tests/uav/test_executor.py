@@ -3,7 +3,7 @@ import threading
 import time
 
 from uavmesh.clock import ManualClock, ScaledClock
-from uavmesh.uav import Executor
+from uavmesh.uav.executor import Executor
 
 
 def test_timers_fire_in_due_order_on_a_manual_clock() -> None:

@@ -24,7 +24,6 @@ if TYPE_CHECKING:
         ExportError,
         GroundConfigError,
         GroundError,
-        PostgresUnavailableError,
         StationError,
         StoreError,
         StoreMissingError,
@@ -32,54 +31,44 @@ if TYPE_CHECKING:
     )
     from uavmesh.ground.export import export_csv, export_mcap
     from uavmesh.ground.feed import Feed, LiveRows, Subscription
-    from uavmesh.ground.ingest import Ingestor
     from uavmesh.ground.replay import ReplayResult, replay_capture
     from uavmesh.ground.schema import EventKind, LinkEvent, Row, Sample, StreamInfo
     from uavmesh.ground.station import GroundStation, StationStatus
-    from uavmesh.ground.stats import LinkStats, count_drops, link_stats, plot_delay_map
-    from uavmesh.ground.store import DEFAULT_URL, SqlStore, Store, open_store
-    from uavmesh.ground.writer import BatchWriter, Commit
+    from uavmesh.ground.stats import LinkStats, link_stats, plot_delay_map
+    from uavmesh.ground.store import DEFAULT_URL, Store, open_store
 
 _WHERE = {
     "CapturedFrame": "capture", "CaptureReader": "capture", "CaptureWriter": "capture",
     "ExportError": "errors", "GroundConfigError": "errors", "GroundError": "errors",
-    "PostgresUnavailableError": "errors", "StationError": "errors", "StoreError": "errors",
-    "StoreMissingError": "errors", "StoreUrlError": "errors",
+    "StationError": "errors", "StoreError": "errors", "StoreMissingError": "errors",
+    "StoreUrlError": "errors",
     "export_csv": "export", "export_mcap": "export",
     "Feed": "feed", "LiveRows": "feed", "Subscription": "feed",
-    "Ingestor": "ingest",
     "ReplayResult": "replay", "replay_capture": "replay",
     "EventKind": "schema", "LinkEvent": "schema", "Row": "schema", "Sample": "schema",
     "StreamInfo": "schema",
     "GroundStation": "station", "StationStatus": "station",
-    "LinkStats": "stats", "count_drops": "stats", "link_stats": "stats",
-    "plot_delay_map": "stats",
-    "DEFAULT_URL": "store", "SqlStore": "store", "Store": "store", "open_store": "store",
-    "BatchWriter": "writer", "Commit": "writer",
+    "LinkStats": "stats", "link_stats": "stats", "plot_delay_map": "stats",
+    "DEFAULT_URL": "store", "Store": "store", "open_store": "store",
 }
 
 __all__ = [
     "DEFAULT_URL",
-    "BatchWriter",
     "CaptureReader",
     "CaptureWriter",
     "CapturedFrame",
-    "Commit",
     "EventKind",
     "ExportError",
     "Feed",
     "GroundConfigError",
     "GroundError",
     "GroundStation",
-    "Ingestor",
     "LinkEvent",
     "LinkStats",
     "LiveRows",
-    "PostgresUnavailableError",
     "ReplayResult",
     "Row",
     "Sample",
-    "SqlStore",
     "StationError",
     "StationStatus",
     "Store",
@@ -88,7 +77,6 @@ __all__ = [
     "StoreUrlError",
     "StreamInfo",
     "Subscription",
-    "count_drops",
     "export_csv",
     "export_mcap",
     "link_stats",

@@ -12,11 +12,6 @@ Sessions are pure state machines on an injected :class:`~uavmesh.clock.Clock`; t
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.errors import FrameError, LinkError, SessionError, SigningError
 from uavmesh.link.frames import (
-    MAX_TEXT,
-    MAX_TYPE,
-    RECEIVER_FRAMES,
-    SENDER_FRAMES,
-    SENSOR_CODES,
     AckFrame,
     BadFrame,
     DataFrame,
@@ -29,10 +24,6 @@ from uavmesh.link.frames import (
     decode,
     describe,
     encode,
-    format_address,
-    is_sensor_code,
-    valid_text,
-    valid_type_name,
 )
 from uavmesh.link.receiver import (
     CodeStats,
@@ -44,15 +35,9 @@ from uavmesh.link.receiver import (
     SourceStats,
 )
 from uavmesh.link.sender import Backoff, SenderSession, SenderStats, SensorState
-from uavmesh.link.signing import Signer, generate_key, load_key, load_signer, parse_key
-from uavmesh.link.tracker import SeqTracker, Verdict
+from uavmesh.link.signing import Signer, generate_key, load_key, load_signer
 
 __all__ = [
-    "MAX_TEXT",
-    "MAX_TYPE",
-    "RECEIVER_FRAMES",
-    "SENDER_FRAMES",
-    "SENSOR_CODES",
     "AckFrame",
     "Backoff",
     "BadFrame",
@@ -72,7 +57,6 @@ __all__ = [
     "SenderSession",
     "SenderStats",
     "SensorState",
-    "SeqTracker",
     "SessionError",
     "Signer",
     "SigningError",
@@ -80,16 +64,10 @@ __all__ = [
     "SpecFrame",
     "UnknownHostnameFrame",
     "UnknownSensorFrame",
-    "Verdict",
     "decode",
     "describe",
     "encode",
-    "format_address",
     "generate_key",
-    "is_sensor_code",
     "load_key",
     "load_signer",
-    "parse_key",
-    "valid_text",
-    "valid_type_name",
 ]

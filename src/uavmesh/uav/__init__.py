@@ -8,7 +8,6 @@ part of the runtime: a simulated node is given a :class:`Simulator` (:mod:`uavme
 """
 
 from uavmesh.uav.bus import Bus, BusMessage, InProcessBus, PublisherInfo, Subscription
-from uavmesh.uav.codes import CodeTable
 from uavmesh.uav.config import (
     NodeConfig,
     SensorConfig,
@@ -30,24 +29,19 @@ from uavmesh.uav.errors import (
     UavConfigError,
     UavError,
 )
-from uavmesh.uav.executor import Executor, Timer
+from uavmesh.uav.executor import Timer
 from uavmesh.uav.flightlog import FlightLog
-from uavmesh.uav.gpstime import GpsTime, TimeReference, gps_to_unix, unix_to_gps
+from uavmesh.uav.gpstime import GpsTime, gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import new_message, stamped
 from uavmesh.uav.node import UavNode, step_nodes
-from uavmesh.uav.queues import TopicQueue
-from uavmesh.uav.registry import SensorSpec, resolve_kind, resolve_sensors
-from uavmesh.uav.sensor import Publisher, Sensor, SensorContext, SensorRunner
+from uavmesh.uav.sensor import Publisher, Sensor, SensorContext
 from uavmesh.uav.simulation import NodeSimulation, Simulator
-from uavmesh.uav.transmitter import Transmitter, TransmitterStats
 
 __all__ = [
     "Bus",
     "BusError",
     "BusMessage",
-    "CodeTable",
     "CodeTableError",
-    "Executor",
     "FlightLog",
     "FlightLogError",
     "GpsTime",
@@ -63,19 +57,13 @@ __all__ = [
     "SensorConfig",
     "SensorContext",
     "SensorLoadError",
-    "SensorRunner",
-    "SensorSpec",
     "SimConfig",
     "Simulator",
     "StrictSensorConfig",
     "Subscription",
-    "TimeReference",
     "Timer",
     "TopicNameError",
-    "TopicQueue",
-    "Transmitter",
     "TransmitterError",
-    "TransmitterStats",
     "UavConfigError",
     "UavError",
     "UavNode",
@@ -83,8 +71,6 @@ __all__ = [
     "load_config",
     "new_message",
     "parse_config",
-    "resolve_kind",
-    "resolve_sensors",
     "stamped",
     "step_nodes",
     "unix_to_gps",
