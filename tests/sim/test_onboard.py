@@ -10,8 +10,7 @@ from rosbags.typesys.store import Typestore
 from tests.uav.helpers import node_config
 from uavmesh.clock import ManualClock
 from uavmesh.sim import SIM_SENSOR_KINDS, SIM_STEP_S, SIMULATOR, SimFlight, SimGas, Simulation
-from uavmesh.uav import UavConfigError, UavNode, parse_config
-from uavmesh.uav.registry import resolve_sensors
+from uavmesh.uav import UavConfigError, UavNode, parse_config, resolve_sensors
 
 T0 = 1_700_000_000.0
 

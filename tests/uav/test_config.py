@@ -7,8 +7,7 @@ import pytest
 
 from uavmesh.cli import main
 from uavmesh.sim import SIM_SENSOR_KINDS, SimGps
-from uavmesh.uav import UavConfigError, load_config, parse_config
-from uavmesh.uav.registry import resolve_sensors
+from uavmesh.uav import UavConfigError, load_config, parse_config, resolve_sensors
 
 from .helpers import node_config
 

@@ -34,6 +34,7 @@ from uavmesh.uav.flightlog import FlightLog
 from uavmesh.uav.gpstime import GpsTime, gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import new_message, stamped
 from uavmesh.uav.node import UavNode, step_nodes
+from uavmesh.uav.registry import resolve_sensors
 from uavmesh.uav.sensor import Publisher, Sensor, SensorContext
 from uavmesh.uav.simulation import NodeSimulation, Simulator
 
@@ -71,6 +72,7 @@ __all__ = [
     "load_config",
     "new_message",
     "parse_config",
+    "resolve_sensors",
     "stamped",
     "step_nodes",
     "unix_to_gps",
