@@ -68,7 +68,15 @@ def episode_seeds(
 
 
 def make_planner(policies: Sequence[Policy], turn_taking: bool = False) -> Planner:
-    """The planner for one episode: independent (no turn-taking) or turn-taking."""
+    """The planner for one episode: independent (no turn-taking) or turn-taking.
+
+    Lookahead policies always plan in turns on the shared predicted belief (their own
+    turn-taking, no critic needed; ``turn_taking`` changes nothing for them).
+    """
+    from uavmesh.plan.lookahead import LookaheadPlanner, LookaheadPolicy  # lookahead (issue 12)
+
+    if policies and all(isinstance(p, LookaheadPolicy) for p in policies):
+        return LookaheadPlanner([p for p in policies if isinstance(p, LookaheadPolicy)])
     if turn_taking:
         if not all(callable(getattr(p, "value", None)) for p in policies):
             raise PolicyError(TURN_TAKING_NEEDS_CRITIC)

@@ -232,7 +232,8 @@ BASELINES: dict[str, type[GreedyPolicy] | type[LawnmowerPolicy] | type[RandomPol
 
 
 def make_policy(spec: str, preset: str | None = None, window: bool = True) -> Policy:
-    """A policy from a name (``greedy``, ``lawnmower``, ``random``, ``sac``) or a model path.
+    """A policy from a name (``greedy``, ``lawnmower``, ``random``, ``lookahead``, ``sac``) or a
+    model path.
 
     ``sac`` is the shipped SAC policy of ``preset`` (windowed or full-map); a path names an
     exported policy directory (``actor.onnx``, ``critic.onnx``, ``policy.json``) or a file in
@@ -242,6 +243,10 @@ def make_policy(spec: str, preset: str | None = None, window: bool = True) -> Po
     cls = BASELINES.get(spec)
     if cls is not None:
         return cls()
+    if spec == "lookahead":  # lookahead registration (issue 12); planner: evaluation.make_planner
+        from uavmesh.plan.lookahead import LookaheadPolicy
+
+        return LookaheadPolicy()
     if spec == "sac":
         from uavmesh.plan.shipped import shipped_policy_dir
 
@@ -250,7 +255,8 @@ def make_policy(spec: str, preset: str | None = None, window: bool = True) -> Po
     if path.exists():
         return _onnx_policy(str(path.parent if path.is_file() else path), None)
     raise PolicyError(
-        f"unknown policy {spec!r}; choose one of {', '.join([*BASELINES, 'sac'])} or a path"
+        f"unknown policy {spec!r}; choose one of {', '.join([*BASELINES, 'lookahead', 'sac'])} "
+        "or a path"
     )
 
 

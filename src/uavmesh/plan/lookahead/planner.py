@@ -1,0 +1,158 @@
+"""The lookahead policy (one UAV) and planner (a fleet, in turns on the shared prediction).
+
+Receding horizon: a plan of ``horizon`` steps is searched (:func:`search`), its first
+``replan_every`` steps are flown, then the next plan starts from where the UAV is, warm
+started from the rest of the last one. Each accepted plan ends loiter-safe and the last
+plan's remainder plus its loiter is always a candidate, so a UAV never leaves the map.
+
+With several UAVs (:class:`LookaheadPlanner`) all replan at the same steps. They are
+ranked by the predicted value of their fallback (last plan's remainder) on the current
+belief, best first; each plans on the shared predicted belief and then writes its plan's
+footprints into it, so the next one plans around them (DESIGN §6, as turn-taking).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from uavmesh.plan.belief import BeliefMap
+from uavmesh.plan.errors import PolicyError
+from uavmesh.plan.lookahead.rollout import BatchRollout, FootprintTable
+from uavmesh.plan.lookahead.search import LookaheadConfig, RollPlan, fallback_actions, search
+from uavmesh.plan.policies import PolicyContext
+from uavmesh.plan.sim import ExplorationSim, Observation
+
+__all__ = ["LookaheadPlanner", "LookaheadPolicy"]
+
+
+class LookaheadPolicy:
+    """Receding-horizon search on the belief for one UAV (plans alone on the current belief).
+
+    :class:`LookaheadPlanner` drives several of these in turns; ``plan_seconds`` collects
+    the time of every plan made.
+    """
+
+    name = "lookahead"
+    needs_observation = False
+
+    def __init__(self, config: LookaheadConfig | None = None) -> None:
+        self.config = config or LookaheadConfig()
+        self.plan: RollPlan | None = None
+        self.plan_start = 0
+        self.plan_seconds: list[float] = []
+        self._table: FootprintTable | None = None
+
+    def reset(self, ctx: PolicyContext) -> None:
+        self.plan = None
+        self.plan_start = 0
+        self.plan_seconds = []
+        self._table = None
+
+    def due(self, sim: ExplorationSim) -> bool:
+        """Whether this step needs a new plan."""
+        return self.plan is None or sim.steps - self.plan_start >= self.config.replan_every
+
+    def rollout(self, sim: ExplorationSim, belief: BeliefMap) -> BatchRollout:
+        """A batch evaluator on ``belief`` and the world's wind (footprints cached per wind)."""
+        rollout = BatchRollout(
+            sim.preset, belief.confidence, sim.wind_grid, sim.steps, self._table
+        )
+        self._table = rollout.table
+        return rollout
+
+    def replan(
+        self, sim: ExplorationSim, uav: int, belief: BeliefMap, ctx: PolicyContext
+    ) -> RollPlan:
+        """Search a new plan from UAV ``uav``'s pose on ``belief``."""
+        started = time.perf_counter()
+        rollout = self.rollout(sim, belief)
+        shift = sim.steps - self.plan_start
+        plan = search(
+            rollout, sim.aircraft[uav].pose, self.config, ctx.generator(), self.plan, shift
+        )
+        self.plan = plan
+        self.plan_start = sim.steps
+        self.plan_seconds.append(time.perf_counter() - started)
+        return plan
+
+    def fallback_value(self, sim: ExplorationSim, uav: int, belief: BeliefMap) -> float:
+        """Predicted reward of the last plan's remainder (and loiter) on ``belief``."""
+        actions = fallback_actions(self.plan, sim.steps - self.plan_start, self.config.horizon)
+        if actions is None:
+            actions = np.zeros(self.config.horizon)
+        pose = sim.aircraft[uav].pose
+        gains, _traj, _on_map = self.rollout(sim, belief).evaluate(pose, actions[None, :])
+        return float(gains.sum())
+
+    def current_action(self, sim: ExplorationSim) -> float:
+        assert self.plan is not None
+        return float(self.plan.actions[sim.steps - self.plan_start])
+
+    def act(self, observation: Observation | None, ctx: PolicyContext) -> float:
+        sim = ctx.sim
+        if self.due(sim):
+            assert sim.belief is not None
+            self.replan(sim, ctx.uav, sim.belief, ctx)
+        return self.current_action(sim)
+
+
+class LookaheadPlanner:
+    """Implements the :class:`~uavmesh.plan.policies.Planner` protocol for lookahead UAVs."""
+
+    def __init__(self, policies: Sequence[LookaheadPolicy]) -> None:
+        if not all(isinstance(p, LookaheadPolicy) for p in policies):
+            raise PolicyError("the lookahead planner drives lookahead policies only")
+        self.policies = list(policies)
+        self.orders: list[list[int]] = []
+
+    @property
+    def plan_seconds(self) -> list[float]:
+        """Time of each replanning (all UAVs), in order."""
+        out: list[float] = []
+        for policy in self.policies:
+            out.extend(policy.plan_seconds)
+        return out
+
+    def reset(self, sim: ExplorationSim, contexts: Sequence[PolicyContext]) -> None:
+        if len(self.policies) != sim.n_uavs or len(contexts) != sim.n_uavs:
+            raise PolicyError(f"{len(self.policies)} policies for {sim.n_uavs} UAVs")
+        for policy, ctx in zip(self.policies, contexts, strict=True):
+            policy.reset(ctx)
+        self.orders = []
+
+    def actions(self, sim: ExplorationSim, contexts: Sequence[PolicyContext]) -> list[float | None]:
+        live = sim.live_uavs()
+        if any(self.policies[i].due(sim) for i in live):
+            self._replan(sim, live, contexts)
+        return [
+            self.policies[i].current_action(sim) if sim.alive[i] else None
+            for i in range(sim.n_uavs)
+        ]
+
+    def _replan(
+        self, sim: ExplorationSim, live: list[int], contexts: Sequence[PolicyContext]
+    ) -> None:
+        belief = sim.belief
+        assert belief is not None
+        shared = self.policies[live[0]].config.shared_belief and len(live) > 1
+        if not shared:
+            for i in live:
+                self.policies[i].replan(sim, i, belief, contexts[i])
+            return
+        predicted = belief.copy()
+        values = {i: self.policies[i].fallback_value(sim, i, predicted) for i in live}
+        order = sorted(live, key=lambda i: (-values[i], i))
+        self.orders.append(order)
+        wind = sim.wind_grid
+        nx, ny = sim.preset.shape
+        steps_left = sim.preset.n_steps - sim.steps
+        for rank, i in enumerate(order):
+            plan = self.policies[i].replan(sim, i, predicted, contexts[i])
+            if rank == len(order) - 1:
+                break
+            for cx, cy in plan.cells[:steps_left]:
+                if 0 <= cx < nx and 0 <= cy < ny:
+                    predicted.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))

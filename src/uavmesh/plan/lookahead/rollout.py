@@ -1,0 +1,286 @@
+"""Batch rollout of roll sequences on the belief: poses, loiter safety and exact rewards.
+
+All candidates start from the same pose, so one local patch of the belief (the cells any
+candidate's footprints can reach within the horizon) is copied once per candidate and each
+step's footprints are gathered from and written into those patches with flat indices: one
+vectorised numpy pass per step for the whole batch, no simulator copies.
+
+The reward is the environment's: step ``k`` flies (yaw first, then position, the same
+arithmetic as :meth:`~uavmesh.plan.sim.ExplorationSim.step`), decays the map, then measures
+with the footprint of :meth:`~uavmesh.plan.belief.BeliefMap.footprint_at` (same box, same
+values). Decay is handled without touching the patch: cells are stored as ``c - 0.5``
+scaled to the plan's start, ``c_k = 0.5 + z * k_d**k``, so a measurement at step ``k``
+writes ``max(z, (f - 0.5) / k_d**k)``. Values agree with the simulator's to rounding.
+
+**Loiter safety.** A constant max-bank turn from a pose flies a regular polygon: side
+``d = v dt``, exterior angle ``w = g / v tan(phi_max) dt``, so every later position lies on
+the circle of radius ``d / (2 sin(|w| / 2))`` around a centre fixed by the pose. A pose is
+loiter-safe (in one direction) when that circle stays inside the map's cells with a margin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
+
+from uavmesh.plan.presets import Preset
+
+__all__ = ["BatchRollout", "FootprintTable", "Trajectories", "fly", "loiter_direction"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+TWO_PI = 2.0 * math.pi
+EDGE_MARGIN = 1e-6
+"""Cells of slack kept from a cell boundary at the map's edge (predicted vs flown rounding)."""
+
+
+@dataclass
+class Trajectories:
+    """Poses after each step, ``(N, T)`` each, of ``N`` candidates over ``T`` steps."""
+
+    x: FloatArray
+    y: FloatArray
+    psi: FloatArray
+
+    @property
+    def cells(self) -> tuple[IntArray, IntArray]:
+        return np.rint(self.x).astype(np.int64), np.rint(self.y).astype(np.int64)
+
+
+def fly(pose: tuple[float, float, float], actions: FloatArray, preset: Preset) -> Trajectories:
+    """Fly every row of ``actions`` (``(N, T)`` rolls in [-1, 1]) from ``pose``."""
+    n, t = actions.shape
+    turn = preset.gravity / preset.speed * preset.dt
+    dist = preset.speed * preset.dt
+    rates = turn * np.tan(np.clip(actions, -1.0, 1.0) * preset.max_roll)
+    xs = np.empty((n, t))
+    ys = np.empty((n, t))
+    ps = np.empty((n, t))
+    x = np.full(n, pose[0])
+    y = np.full(n, pose[1])
+    psi = np.full(n, pose[2])
+    for k in range(t):
+        psi = (psi + rates[:, k] + math.pi) % TWO_PI - math.pi
+        x = x + dist * np.cos(psi)
+        y = y + dist * np.sin(psi)
+        xs[:, k] = x
+        ys[:, k] = y
+        ps[:, k] = psi
+    return Trajectories(xs, ys, ps)
+
+
+def _inside(x: FloatArray, y: FloatArray, shape: tuple[int, int], pad: float) -> NDArray[np.bool_]:
+    lo = -0.5 + EDGE_MARGIN + pad
+    return (x > lo) & (x < shape[0] - 0.5 - EDGE_MARGIN - pad) & (y > lo) & (
+        y < shape[1] - 0.5 - EDGE_MARGIN - pad
+    )
+
+
+def loiter_direction(
+    x: FloatArray, y: FloatArray, psi: FloatArray, preset: Preset
+) -> NDArray[np.int64]:
+    """Per pose: +1 if a left max-bank loiter stays on the map, else -1 if a right one does,
+    else 0 (neither)."""
+    dist = preset.speed * preset.dt
+    out = np.zeros(np.shape(x), dtype=np.int64)
+    for sign in (-1, 1):  # left last, so it wins when both are safe
+        w = sign * preset.gravity / preset.speed * preset.dt * math.tan(preset.max_roll)
+        radius = dist / (2.0 * math.sin(abs(w) / 2.0))
+        apothem = sign * radius * math.cos(w / 2.0)
+        nxt = psi + w
+        cx = x + 0.5 * dist * np.cos(nxt) - apothem * np.sin(nxt)
+        cy = y + 0.5 * dist * np.sin(nxt) + apothem * np.cos(nxt)
+        out[_inside(cx, cy, preset.shape, radius)] = sign
+    return out
+
+
+class FootprintTable:
+    """Per map cell, the footprint's two 1-D factors over a common box, for one wind grid.
+
+    ``ex[cx, cy, half + d] = amp * exp(-d² / (2 var_x))`` (the simulator's arithmetic) where
+    the simulator's box and the map reach, 0 elsewhere; ``ey`` likewise without ``amp``. So a
+    footprint is ``base + ex ⊗ ey`` over ``(2 half + 1)²`` cells around its cell.
+    """
+
+    def __init__(self, preset: Preset, wind: FloatArray) -> None:
+        self.wind = wind
+        nx, ny = preset.shape
+        var = np.maximum(preset.cov_scale * np.abs(wind), preset.var_floor)
+        hx = (preset.cutoff_sigmas * np.sqrt(var[0])).astype(np.int64)
+        hy = (preset.cutoff_sigmas * np.sqrt(var[1])).astype(np.int64)
+        self.half = half = int(max(hx.max(), hy.max()))
+        self.reach = np.maximum(hx, hy)
+        off = np.arange(-half, half + 1, dtype=np.int64)
+        sq = (off * off).astype(np.float64)
+        ex = np.exp(sq[None, None, :] * (-0.5 / var[0])[:, :, None])
+        ex *= preset.footprint_amp
+        ey = np.exp(sq[None, None, :] * (-0.5 / var[1])[:, :, None])
+        gx = np.arange(nx)[:, None, None] + off
+        gy = np.arange(ny)[None, :, None] + off
+        ex[(np.abs(off) > hx[:, :, None]) | (gx < 0) | (gx >= nx)] = 0.0
+        ey[(np.abs(off) > hy[:, :, None]) | (gy < 0) | (gy >= ny)] = 0.0
+        self.ex = ex
+        self.ey = ey
+
+
+class BatchRollout:
+    """Exact predicted rewards of a batch of roll sequences on one belief and wind.
+
+    Build one per planning call (``table`` may be reused while the wind stays the same);
+    :meth:`evaluate` scores ``(N, T)`` action arrays from ``pose`` at mission step ``step``.
+    """
+
+    def __init__(
+        self,
+        preset: Preset,
+        confidence: FloatArray,
+        wind: FloatArray,
+        step: int,
+        table: FootprintTable | None = None,
+    ) -> None:
+        self.preset = preset
+        self.confidence = confidence
+        self.step = step
+        self.entropy = preset.gain == "entropy"
+        self.decay = preset.decay_factor
+        self.centre = 0.5 if preset.decays else 0.0
+        if table is None or table.wind is not wind:
+            table = FootprintTable(preset, wind)
+        self.table = table
+        self.half = table.half
+        self._windows: dict[int, FloatArray] = {}
+
+    def evaluate(
+        self, pose: tuple[float, float, float], actions: FloatArray
+    ) -> tuple[FloatArray, Trajectories, NDArray[np.bool_]]:
+        """``(gains (N, T), trajectories, on_map (N,))`` for every candidate.
+
+        ``gains[n, k]`` is step ``k``'s reward as the environment would give it (0 past the
+        episode's end, and from the first step that leaves the map on; ``on_map`` is False
+        for such a candidate).
+        """
+        traj = fly(pose, actions, self.preset)
+        on_map = _inside(traj.x, traj.y, self.preset.shape, 0.0).all(axis=1)
+        n, t = actions.shape
+        live = min(t, self.preset.n_steps - self.step)
+        gains = np.zeros((n, t))
+        if live > 0:
+            self._gains(pose, traj, live, gains)
+        return gains, traj, on_map
+
+    def _patch(
+        self, pose: tuple[float, float, float], steps: int, n: int
+    ) -> tuple[FloatArray, int, int, int]:
+        """``(patches (N, S, S), S, x0, y0)``: the belief around the start, minus the centre."""
+        reach = math.ceil(steps * self.preset.speed * self.preset.dt) + 1
+        p = reach + self.half
+        s = 2 * p + 1
+        c0x, c0y = round(pose[0]), round(pose[1])
+        x0, y0 = c0x - p, c0y - p
+        nx, ny = self.confidence.shape
+        local = np.full((s, s), self.preset.footprint_base - self.centre)
+        ax0, ax1 = max(x0, 0), min(x0 + s, nx)
+        ay0, ay1 = max(y0, 0), min(y0 + s, ny)
+        local[ax0 - x0 : ax1 - x0, ay0 - y0 : ay1 - y0] = (
+            self.confidence[ax0:ax1, ay0:ay1] - self.centre
+        )
+        return np.broadcast_to(local, (n, s, s)).copy(), s, x0, y0
+
+    def _gains(
+        self,
+        pose: tuple[float, float, float],
+        traj: Trajectories,
+        live: int,
+        gains: FloatArray,
+    ) -> None:
+        p = self.preset
+        n = traj.x.shape[0]
+        patches, _size, x0, y0 = self._patch(pose, live, n)
+        self._windows = {}
+        cx_all, cy_all = traj.cells
+        nx, ny = p.shape
+        on = (cx_all >= 0) & (cx_all < nx) & (cy_all >= 0) & (cy_all < ny)
+        alive = np.cumprod(on, axis=1).astype(bool)
+        todo = alive[:, :live].copy()
+        if self.decay == 1.0:
+            # Without decay, measuring again in the same cell changes nothing: skip it.
+            todo[:, 1:] &= (cx_all[:, 1:live] != cx_all[:, : live - 1]) | (
+                cy_all[:, 1:live] != cy_all[:, : live - 1]
+            )
+        scale = 1.0
+        for k in range(live):
+            if self.decay != 1.0:
+                scale *= self.decay
+            rows = np.flatnonzero(todo[:, k])
+            if rows.size:
+                gains[rows, k] = self._measure(
+                    patches, rows, cx_all[rows, k], cy_all[rows, k], (x0, y0), scale
+                )
+
+    def _measure(
+        self,
+        patches: FloatArray,
+        rows: IntArray,
+        cx: IntArray,
+        cy: IntArray,
+        origin: tuple[int, int],
+        scale: float,
+    ) -> FloatArray:
+        """Measure candidate ``rows[j]`` in cell ``(cx[j], cy[j])``; return their gains.
+
+        Works in the patch's frame (``z = (c - centre) / scale``): the footprint there is
+        ``(base - centre) / scale + (amp / scale) ex ey``, compared with ``z`` densely; gains
+        are evaluated, and ``z`` raised, only where the footprint is higher.
+        """
+        p = self.preset
+        table = self.table
+        h = int(table.reach[cx, cy].max())
+        width = 2 * h + 1
+        lo, hi = self.half - h, self.half + h + 1
+        ex = table.ex[cx, cy, lo:hi]
+        ey = table.ey[cx, cy, lo:hi]
+        centre = self.centre
+        lift = (p.footprint_base - centre) / scale
+        if scale != 1.0:
+            ex = ex / scale
+        fz = ex[:, :, None] * ey[:, None, :]
+        if lift:
+            fz += lift
+        lx = cx - origin[0] - h
+        ly = cy - origin[1] - h
+        windows = self._windows.get(width)
+        if windows is None:  # views of this batch's patches, by box width
+            windows = sliding_window_view(patches, (width, width), axis=(1, 2))
+            self._windows[width] = windows
+        z = windows[rows, lx, ly]
+        raised = np.flatnonzero(fz > z)
+        if not raised.size:
+            return np.zeros(cx.size)
+        zr = z.reshape(-1).take(raised)
+        fr = fz.reshape(-1).take(raised)
+        owner, rest = np.divmod(raised, width * width)
+        i, j = np.divmod(rest, width)
+        patches[rows[owner], lx[owner] + i, ly[owner] + j] = fr
+        if scale != 1.0:
+            before = zr * scale + centre
+            after = fr * scale + centre
+        else:
+            before = zr + centre if centre else zr
+            after = fr + centre if centre else fr
+        if self.entropy:
+            d = _neg_entropy(after)
+            d -= _neg_entropy(before)
+        else:
+            d = after - before
+        out: FloatArray = np.bincount(owner, weights=d, minlength=cx.size)
+        return out
+
+
+def _neg_entropy(c: FloatArray) -> FloatArray:
+    """``c ln c + (1 - c) ln(1 - c)`` for values in (0, 1)."""
+    q = 1.0 - c
+    return c * np.log(c) + q * np.log(q)
