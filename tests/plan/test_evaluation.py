@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from uavmesh.plan import PolicyError, evaluate, run_episode
-from uavmesh.plan.evaluation import EvalResult, episode_seeds, plot_results
+from uavmesh.plan.errors import StateError
+from uavmesh.plan.evaluation import EVAL_DECAY_RATE, EvalResult, episode_seeds, plot_results
+from uavmesh.plan.policies import LawnmowerPolicy, PolicyContext
+from uavmesh.plan.presets import get_preset
+from uavmesh.plan.sim import ExplorationSim
 from uavmesh.plan.wind_estimate import fit_wind, measurement_array, wind_rmse
 from uavmesh.world import WindField
 
@@ -26,6 +30,7 @@ JSON_KEYS = {
     "crash_rate",
     "entropy_removed",
     "wind_rmse",
+    "eval_decay",
 }
 
 
@@ -126,3 +131,47 @@ def test_entropy_is_compared_at_mission_end_even_after_an_early_crash() -> None:
     assert result.entropy_removed == pytest.approx(
         (result.initial_entropy - entropy(c)) / result.initial_entropy
     )
+
+
+def test_decay_world_scales_confidence_towards_the_base_and_the_wind() -> None:
+    for name in ("thesis-2022", "uavmesh"):
+        preset = get_preset(name)
+        sim = ExplorationSim(preset, window=False)
+        sim.reset(np.random.default_rng(0))
+        assert sim.belief is not None
+        c0 = sim.belief.confidence.copy()
+        w0 = sim.wind_grid.copy()
+        sim.decay_world(0.9)
+        base = preset.footprint_base
+        np.testing.assert_allclose(sim.belief.confidence, base + (c0 - base) * 0.9)
+        np.testing.assert_allclose(sim.wind_grid, w0 * 0.9)
+        np.testing.assert_allclose(sim.observe(0)["image"][0:2], w0 * 0.9, rtol=1e-6)
+        with pytest.raises(StateError):
+            sim.decay_world(0.0)
+    varying = ExplorationSim(get_preset("uavmesh"), wind_period_s=10.0)
+    varying.reset(np.random.default_rng(0))
+    with pytest.raises(StateError):
+        varying.decay_world(0.9)
+
+
+def test_eval_decay_is_applied_every_step_in_evaluation_only() -> None:
+    preset = get_preset("thesis-2022").replace(episode_s=20.0)
+    plain = run_episode(preset, "lawnmower", 1, 0, 0, compute_wind_rmse=False)
+    decayed = run_episode(
+        preset, "lawnmower", 1, 0, 0, compute_wind_rmse=False, eval_decay=True
+    )
+    assert decayed.total_reward != plain.total_reward
+    # By hand: the same loop with the world scaled after every step.
+    world_ss, _ = episode_seeds(0, 0, 1)
+    sim = ExplorationSim(preset, record=True)
+    sim.reset(np.random.default_rng(world_ss))
+    policy = LawnmowerPolicy()
+    ctx = PolicyContext(sim)
+    policy.reset(ctx)
+    total = 0.0
+    while not sim.done:
+        total += sim.step([policy.act(None, ctx)]).rewards[0]
+        sim.decay_world(1.0 - EVAL_DECAY_RATE * preset.dt)
+    assert decayed.total_reward == pytest.approx(total)
+    summary = evaluate(["lawnmower"], [1], episodes=1, preset=preset, eval_decay=True)
+    assert summary[0].eval_decay and summary[0].to_json()["eval_decay"] is True

@@ -54,8 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_names,
         default=["greedy", "lawnmower", "random"],
         metavar="NAME|PATH[,...]",
-        help="greedy, lawnmower, random, sac (the shipped policy of --preset) or an exported "
-        "policy directory; comma-separated (default: greedy,lawnmower,random)",
+        help="greedy, lawnmower, random, lookahead, sac (the shipped policy of --preset) or an "
+        "exported policy directory; comma-separated (default: greedy,lawnmower,random)",
     )
     p.add_argument(
         "--uavs",
@@ -71,6 +71,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--turn-taking",
         action="store_true",
         help="plan in turns (needs a trained policy with a critic)",
+    )
+    p.add_argument(
+        "--eval-decay",
+        action="store_true",
+        help="decay the whole map, wind included, by (1 - 0.003 dt) every step, as the thesis "
+        "author's evaluation did (evaluation only; compare with the thesis table)",
     )
     p.add_argument(
         "--full-map", action="store_true", help="give policies the whole map instead of the window"
@@ -142,13 +148,15 @@ def run(args: argparse.Namespace) -> int:
             window=not args.full_map,
             keep_trajectories=args.plot is not None,
             progress=bar.update,
+            eval_decay=args.eval_decay,
         )
     rows = [r.to_json() for r in results]
     if args.json:
         for row in rows:
             print(json.dumps(row))
     else:
-        print(f"preset {preset.name}, {args.episodes} episodes, seed {args.seed}")
+        decay = ", evaluation decay" if args.eval_decay else ""
+        print(f"preset {preset.name}, {args.episodes} episodes, seed {args.seed}{decay}")
         print(_table(rows))
     if args.plot:
         for path in plot_results(results, args.plot):

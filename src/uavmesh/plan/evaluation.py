@@ -41,6 +41,7 @@ from uavmesh.plan.presets import Preset, get_preset
 from uavmesh.plan.sim import ExplorationSim
 
 __all__ = [
+    "EVAL_DECAY_RATE",
     "EpisodeResult",
     "EvalResult",
     "episode_seeds",
@@ -52,6 +53,9 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+EVAL_DECAY_RATE = 0.003
+"""Per second: the thesis author's evaluation decay of the whole map, wind included."""
 
 TURN_TAKING_NEEDS_CRITIC = (
     "--turn-taking needs a trained policy with a critic (issue 8); the baselines have none"
@@ -129,8 +133,13 @@ def run_episode(
     window: bool = True,
     keep_trajectories: bool = False,
     compute_wind_rmse: bool = True,
+    eval_decay: bool = False,
 ) -> EpisodeResult:
-    """Fly one evaluation episode (see the module docstring for seeding)."""
+    """Fly one evaluation episode (see the module docstring for seeding).
+
+    ``eval_decay``: after every step the whole world decays by ``1 - EVAL_DECAY_RATE dt``
+    (:meth:`ExplorationSim.decay_world`), as in the thesis author's evaluation.
+    """
     p = get_preset(preset)
     world_ss, uav_ss = episode_seeds(seed, episode, n_uavs)
     sim = ExplorationSim(p, n_uavs, window=window, record=True)
@@ -142,9 +151,12 @@ def run_episode(
     totals = [0.0] * n_uavs
     crashed = [False] * n_uavs
     paths: list[list[tuple[float, float]]] = [[(a.x, a.y)] for a in sim.aircraft]
+    decay = 1.0 - EVAL_DECAY_RATE * p.dt if eval_decay else 1.0
     while not sim.done:
         actions = planner.actions(sim, contexts)
         out = sim.step(actions)
+        if decay != 1.0:
+            sim.decay_world(decay)
         for i in range(n_uavs):
             if out.active[i]:
                 totals[i] += out.rewards[i]
@@ -156,6 +168,8 @@ def run_episode(
     assert belief is not None
     for _ in range(p.n_steps - sim.steps):  # fleet lost early: the map decays to mission end
         belief.decay()
+        if decay != 1.0:
+            sim.decay_world(decay)
     rmse = math.nan
     if compute_wind_rmse:
         from uavmesh.plan.wind_estimate import fit_wind, wind_rmse
@@ -195,6 +209,7 @@ class EvalResult:
     crash_rate: float
     entropy_removed: float
     wind_rmse: float
+    eval_decay: bool = False
     sample: EpisodeResult | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict[str, Any]:
@@ -204,7 +219,12 @@ class EvalResult:
 
 
 def summarize(
-    episodes: Sequence[EpisodeResult], *, preset: str, seed: int, turn_taking: bool
+    episodes: Sequence[EpisodeResult],
+    *,
+    preset: str,
+    seed: int,
+    turn_taking: bool,
+    eval_decay: bool = False,
 ) -> EvalResult:
     """Aggregate the episodes of one (policy, UAV count)."""
     if not episodes:
@@ -227,12 +247,13 @@ def summarize(
         crash_rate=crashes / (len(episodes) * n),
         entropy_removed=float(np.mean([e.entropy_removed for e in episodes])),
         wind_rmse=float(np.nanmean(rmses)) if np.isfinite(rmses).any() else math.nan,
+        eval_decay=eval_decay,
         sample=sample if sample.trajectories is not None else None,
     )
 
 
 def _run_task(args: tuple[Any, ...]) -> EpisodeResult:
-    preset, policy, n, seed, episode, turn_taking, window, keep, rmse = args
+    preset, policy, n, seed, episode, turn_taking, window, keep, rmse, eval_decay = args
     return run_episode(
         preset,
         policy,
@@ -243,6 +264,7 @@ def _run_task(args: tuple[Any, ...]) -> EpisodeResult:
         window=window,
         keep_trajectories=keep,
         compute_wind_rmse=rmse,
+        eval_decay=eval_decay,
     )
 
 
@@ -259,6 +281,7 @@ def evaluate(
     compute_wind_rmse: bool = True,
     keep_trajectories: bool = True,
     progress: Callable[[int], None] | None = None,
+    eval_decay: bool = False,
 ) -> list[EvalResult]:
     """Evaluate every policy with every UAV count; one :class:`EvalResult` each, in order.
 
@@ -271,7 +294,18 @@ def evaluate(
     for name in policies:
         make_planner([make_policy(name, p.name, window)], turn_taking)  # fail early
     tasks = [
-        (p, name, n, seed, e, turn_taking, window, keep_trajectories and e == 0, compute_wind_rmse)
+        (
+            p,
+            name,
+            n,
+            seed,
+            e,
+            turn_taking,
+            window,
+            keep_trajectories and e == 0,
+            compute_wind_rmse,
+            eval_decay,
+        )
         for name in policies
         for n in uavs
         for e in range(episodes)
@@ -294,7 +328,13 @@ def evaluate(
                 if progress is not None:
                     progress(1)
     return [
-        summarize(done[(name, n)], preset=p.name, seed=seed, turn_taking=turn_taking)
+        summarize(
+            done[(name, n)],
+            preset=p.name,
+            seed=seed,
+            turn_taking=turn_taking,
+            eval_decay=eval_decay,
+        )
         for name in policies
         for n in uavs
     ]

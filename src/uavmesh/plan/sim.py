@@ -260,6 +260,24 @@ class ExplorationSim:
         """The true wind ``(2, X, Y)`` at the current time."""
         return self._wind_grid
 
+    def decay_world(self, factor: float) -> None:
+        """Scale the whole world once: confidence towards the footprint base, wind, by ``factor``.
+
+        The thesis author's *evaluation* decay (``--eval-decay``; never part of a step):
+        ``c <- base + (c - base) * factor`` -- ``c * factor`` in ``thesis-2022`` -- and
+        ``(u, v) <- (u, v) * factor``. A static wind only.
+        """
+        if not 0.0 < factor <= 1.0:
+            raise StateError(f"a decay factor is in (0, 1], got {factor}")
+        assert self.belief is not None and self.wind is not None, "reset() first"
+        if self.wind.time_varying:
+            raise StateError("the evaluation decay scales a static wind only")
+        base = self.preset.footprint_base
+        c = self.belief.confidence
+        self.belief.set_confidence((c - base) * factor + base)
+        self.wind = WindField.from_grid(self._wind_grid * factor)
+        self._load_wind(self.t, force=True)
+
     def live_uavs(self) -> list[int]:
         return [i for i, a in enumerate(self.alive) if a]
 

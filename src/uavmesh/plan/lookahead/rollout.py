@@ -164,7 +164,9 @@ class BatchRollout:
         for such a candidate).
         """
         traj = fly(pose, actions, self.preset)
-        on_map = _inside(traj.x, traj.y, self.preset.shape, 0.0).all(axis=1)
+        on_map: NDArray[np.bool_] = np.asarray(
+            _inside(traj.x, traj.y, self.preset.shape, 0.0).all(axis=1)
+        )
         n, t = actions.shape
         live = min(t, self.preset.n_steps - self.step)
         gains = np.zeros((n, t))
@@ -276,7 +278,7 @@ class BatchRollout:
             d -= _neg_entropy(before)
         else:
             d = after - before
-        out: FloatArray = np.bincount(owner, weights=d, minlength=cx.size)
+        out: FloatArray = np.bincount(owner, weights=d, minlength=cx.size).astype(np.float64)
         return out
 
 

@@ -33,11 +33,11 @@ class LookaheadConfig:
     """Steps each plan looks ahead."""
     knots: int = 6
     """Piecewise-constant roll segments per plan."""
-    candidates: int = 32
+    candidates: int = 48
     """Roll sequences scored per iteration (one batch)."""
-    iterations: int = 3
+    iterations: int = 2
     """Cross-entropy iterations per plan."""
-    elites: int = 6
+    elites: int = 8
     """Best candidates the next iteration's distribution is fitted to."""
     replan_every: int = 5
     """Steps flown of each plan before the next is made."""

@@ -1,0 +1,209 @@
+"""The lookahead planner: exact batch rewards, loiter safety, no crashes, turns on the shared
+prediction, wiring into the policy selection. Tiny budgets throughout."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uavmesh.plan.errors import PolicyError
+from uavmesh.plan.evaluation import make_planner
+from uavmesh.plan.lookahead import (
+    BatchRollout,
+    LookaheadConfig,
+    LookaheadPlanner,
+    LookaheadPolicy,
+    RollPlan,
+    fallback_actions,
+    fly,
+    loiter_direction,
+    search,
+)
+from uavmesh.plan.policies import PolicyContext, make_policy
+from uavmesh.plan.presets import Preset, get_preset
+from uavmesh.plan.sim import ExplorationSim
+
+TINY = LookaheadConfig(horizon=12, knots=3, candidates=8, iterations=2, elites=3, replan_every=4)
+SMALL_MAPS = [
+    get_preset("uavmesh").replace(map_x=40, map_y=30, start_padding=4.0, episode_s=20.0),
+    get_preset("thesis-2022").replace(map_x=30, map_y=40, start_padding=4.0, episode_s=20.0),
+]
+
+
+def world(preset: Preset | str, seed: int, n: int = 1) -> ExplorationSim:
+    sim = ExplorationSim(get_preset(preset), n_uavs=n)
+    sim.reset(np.random.default_rng(seed))
+    return sim
+
+
+@pytest.mark.parametrize("preset", ["uavmesh", "thesis-2022"])
+def test_batch_rewards_are_the_simulators(preset: str) -> None:
+    sim = world(preset, 3)
+    for _ in range(7):  # start mid-episode: decay and earlier measurements in the belief
+        sim.step_one(0.3)
+    rng = np.random.default_rng(1)
+    actions = np.clip(rng.normal(0.0, 0.7, (6, 25)), -1.0, 1.0)
+    actions[0] = 1.0  # loiter: many measurements in the same few cells
+    assert sim.belief is not None
+    rollout = BatchRollout(sim.preset, sim.belief.confidence, sim.wind_grid, sim.steps)
+    gains, traj, on_map = rollout.evaluate(sim.aircraft[0].pose, actions)
+    assert on_map.all()
+    for n in range(actions.shape[0]):
+        flown = sim.copy()
+        rewards = []
+        for k, a in enumerate(actions[n]):
+            reward, _gain, crashed, _cell, _expired = flown.step_one(float(a))
+            assert not crashed
+            rewards.append(reward)
+            assert flown.aircraft[0].x == pytest.approx(traj.x[n, k], abs=1e-9)
+        np.testing.assert_allclose(gains[n], rewards, rtol=1e-9, atol=1e-12)
+        assert gains[n].sum() > 0
+
+
+def test_gains_stop_at_the_episode_end_and_off_the_map() -> None:
+    sim = world("thesis-2022", 2)
+    sim.reset(np.random.default_rng(2), poses=[(2.0, 50.0, math.pi)])  # heading off the map
+    assert sim.belief is not None
+    rollout = BatchRollout(sim.preset, sim.belief.confidence, sim.wind_grid, sim.preset.n_steps - 3)
+    gains, _traj, on_map = rollout.evaluate(sim.aircraft[0].pose, np.zeros((1, 10)))
+    assert not on_map[0]
+    assert (gains[0, 3:] == 0).all()
+
+
+def test_fly_matches_the_aircraft() -> None:
+    sim = world("uavmesh", 0)
+    actions = np.linspace(-1, 1, 9)[None, :]
+    traj = fly(sim.aircraft[0].pose, actions, sim.preset)
+    for k, a in enumerate(actions[0]):
+        sim.step_one(float(a))
+        assert (sim.aircraft[0].x, sim.aircraft[0].y) == pytest.approx(
+            (traj.x[0, k], traj.y[0, k]), abs=1e-12
+        )
+
+
+def test_loiter_check_is_right_both_ways() -> None:
+    preset = get_preset("uavmesh")
+    rng = np.random.default_rng(0)
+    n = 300
+    x = rng.uniform(-0.4, 3.0, n)  # near the west edge: both outcomes occur
+    y = rng.uniform(5.0, 45.0, n)
+    psi = rng.uniform(-math.pi, math.pi, n)
+    direction = loiter_direction(x, y, psi, preset)
+    assert (direction == 0).any() and (direction != 0).any()
+    left_out = 0
+    for k in range(n):
+        for sign in (1, -1):
+            flown = fly((x[k], y[k], psi[k]), np.full((1, 40), float(sign)), preset)
+            stays = bool((np.rint(flown.x) >= 0).all())
+            if direction[k] == sign:
+                assert stays
+            left_out += not stays
+    assert left_out > 0  # the edge poses do include loiters that leave
+
+
+def test_a_safe_loiter_flown_by_the_simulator_never_leaves() -> None:
+    preset = get_preset("thesis-2022").replace(map_x=12, map_y=12, start_padding=1.0)
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(60):
+        pose = (rng.uniform(0.0, 11.0), rng.uniform(0.0, 11.0), rng.uniform(-math.pi, math.pi))
+        d = loiter_direction(*(np.array([v]) for v in pose), preset)[0]
+        if d == 0:
+            continue
+        sim = ExplorationSim(preset)
+        sim.reset(np.random.default_rng(0), poses=[pose])
+        for _ in range(200):
+            if sim.done:
+                break
+            _r, _g, crashed, _c, _e = sim.step_one(float(d))
+            assert not crashed
+        checked += 1
+    assert checked > 20
+
+
+def test_fallback_is_the_rest_of_the_plan_then_its_loiter() -> None:
+    plan = RollPlan(np.arange(6, dtype=float) / 10, 1.0, [], loiter=-1)
+    np.testing.assert_array_equal(
+        fallback_actions(plan, 4, 6), [0.4, 0.5, -1.0, -1.0, -1.0, -1.0]
+    )
+    assert fallback_actions(None, 0, 6) is None
+
+
+def test_search_accepts_only_safe_plans_and_beats_straight_flight() -> None:
+    sim = world("uavmesh", 6)
+    assert sim.belief is not None
+    rollout = BatchRollout(sim.preset, sim.belief.confidence, sim.wind_grid, 0)
+    plan = search(rollout, sim.aircraft[0].pose, TINY, np.random.default_rng(0))
+    assert plan.loiter in (1, -1) and plan.actions.shape == (TINY.horizon,)
+    straight, _t, _ok = rollout.evaluate(sim.aircraft[0].pose, np.zeros((1, TINY.horizon)))
+    assert plan.value >= straight.sum() - 1e-12
+    flown = sim.copy()
+    total = sum(flown.step_one(float(a))[0] for a in plan.actions)
+    assert total == pytest.approx(plan.value, rel=1e-9)
+
+
+@pytest.mark.parametrize("preset", SMALL_MAPS, ids=lambda p: p.name)
+def test_no_crash_over_many_steps_and_episodes(preset: Preset) -> None:
+    crashes = steps = 0
+    for episode in range(3):
+        sim = ExplorationSim(preset, n_uavs=2)
+        sim.reset(np.random.default_rng(episode))
+        policies = [LookaheadPolicy(TINY) for _ in range(2)]
+        ctxs = [PolicyContext(sim, i, np.random.default_rng(i)) for i in range(2)]
+        planner = LookaheadPlanner(policies)
+        planner.reset(sim, ctxs)
+        while not sim.done:
+            out = sim.step(planner.actions(sim, ctxs))
+            crashes += sum(out.crashed)
+            steps += 1
+    assert steps == 3 * preset.n_steps
+    assert crashes == 0
+
+
+def test_turns_write_earlier_plans_into_the_shared_prediction() -> None:
+    # Two UAVs at one spot: planning alone both expect the same; in turns the second expects
+    # less, for the first one's footprints are already in its belief.
+    preset = get_preset("uavmesh")
+    poses = [(50.0, 25.0, 0.0), (50.0, 25.0, 0.0)]
+    values = {}
+    for shared in (False, True):
+        sim = ExplorationSim(preset, n_uavs=2)
+        sim.reset(np.random.default_rng(3), poses=poses)
+        config = LookaheadConfig(**{**TINY.__dict__, "shared_belief": shared})
+        policies = [LookaheadPolicy(config) for _ in range(2)]
+        ctxs = [PolicyContext(sim, i, np.random.default_rng(0)) for i in range(2)]
+        planner = LookaheadPlanner(policies)
+        planner.reset(sim, ctxs)
+        planner.actions(sim, ctxs)
+        values[shared] = [p.plan.value for p in policies if p.plan is not None]
+        if shared:
+            assert planner.orders == [[0, 1]]
+    alone, turns = values[False], values[True]
+    assert alone[0] == pytest.approx(alone[1])
+    assert turns[1] < 0.9 * turns[0]
+
+
+def test_policy_interface_and_selection() -> None:
+    policy = make_policy("lookahead")
+    assert isinstance(policy, LookaheadPolicy) and policy.name == "lookahead"
+    assert isinstance(make_planner([make_policy("lookahead")] * 2), LookaheadPlanner)
+    assert isinstance(make_planner([make_policy("lookahead")], turn_taking=True), LookaheadPlanner)
+    sim = world(SMALL_MAPS[0], 1)
+    alone = LookaheadPolicy(TINY)
+    ctx = PolicyContext(sim, 0, np.random.default_rng(0))
+    alone.reset(ctx)
+    for _ in range(9):
+        sim.step_one(alone.act(None, ctx))
+    assert len(alone.plan_seconds) == 3  # steps 0, 4, 8
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"knots": 0}, {"knots": 40}, {"elites": 0}, {"candidates": 1}, {"replan_every": 0},
+     {"iterations": 0}, {"init_std": 0.0}],
+)
+def test_config_is_validated(changes: dict[str, int]) -> None:
+    with pytest.raises(PolicyError):
+        LookaheadConfig(**changes)  # type: ignore[arg-type]
