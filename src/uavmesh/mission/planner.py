@@ -40,7 +40,13 @@ from uavmesh.mission.config import ROUND_STEPS
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.plan.belief import BeliefMap
-from uavmesh.plan.policies import IndependentPlanner, Policy, PolicyContext, ValuePolicy
+from uavmesh.plan.policies import (
+    IndependentPlanner,
+    Policy,
+    PolicyContext,
+    ValuePolicy,
+    planner_for,
+)
 from uavmesh.plan.presets import Preset
 from uavmesh.plan.registry import PolicySpec, build_policy
 from uavmesh.plan.sim import ExplorationSim
@@ -230,7 +236,9 @@ class RoundPlanner:
                 self._fresh[i] = False
         planned = [sim.alive[i] for i in range(self.n)]
         actions: list[list[float]] = [[] for _ in range(self.n)]
-        stepper = IndependentPlanner(self._policies)
+        stepper = planner_for(self._policies)
+        if not isinstance(stepper, IndependentPlanner):
+            stepper.reset(sim, contexts)  # a joint planner plans each round's world afresh
         for _ in range(self.horizon):
             if sim.done:
                 break

@@ -269,3 +269,16 @@ class IndependentPlanner:
             obs = sim.observe(i) if policy.needs_observation else None
             out.append(float(policy.act(obs, ctx)))
         return out
+
+
+def planner_for(policies: Sequence[Policy]) -> Planner:
+    """The planner that drives ``policies``: a policy class may bring its own joint planner
+    (a ``joint_planner(policies)`` static method, e.g. lookahead planning in turns on a shared
+    prediction), used when every UAV flies that class; else each acts alone
+    (:class:`IndependentPlanner`)."""
+    kind = type(policies[0]) if policies else None
+    joint = getattr(kind, "joint_planner", None)
+    if joint is not None and all(type(p) is kind for p in policies):
+        planner: Planner = joint(policies)
+        return planner
+    return IndependentPlanner(policies)

@@ -94,12 +94,20 @@ def _shipped_sac(spec: PolicySpec) -> Policy:
     return _trained_policy(str(directory), "sac")
 
 
+def _lookahead(spec: PolicySpec) -> Policy:
+    from uavmesh.plan.lookahead import LookaheadPolicy
+
+    return LookaheadPolicy()
+
+
 def _entries(*entries: PolicyEntry) -> dict[str, PolicyEntry]:
     return {entry.name: entry for entry in entries}
 
 
 POLICY_REGISTRY: dict[str, PolicyEntry] = _entries(
     PolicyEntry("sac", _shipped_sac, "the shipped SAC policy of the preset (turn-taking)"),
+    PolicyEntry("lookahead", _lookahead,
+                "receding-horizon search on the belief; several UAVs plan in turns"),
     PolicyEntry("greedy", lambda spec: GreedyPolicy(), "best immediate reward of 17 rolls"),
     PolicyEntry("lawnmower", _lawnmower, "boustrophedon lanes along the long axis"),
     PolicyEntry("random", lambda spec: RandomPolicy(), "uniform random rolls", mission=False),
