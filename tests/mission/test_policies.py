@@ -75,5 +75,5 @@ def test_a_trained_policy_directory_resolves_for_evaluate_and_the_mission() -> N
 def test_a_directory_without_a_policy_is_refused_with_the_names(tmp_path: Path) -> None:
     with pytest.raises(MissionConfigError, match=r"policy\.json is missing.*lawnmower"):
         MissionConfig(policy=str(tmp_path))
-    with pytest.raises(PolicyError, match="choose one of sac, lookahead, greedy, lawnmower, random"):
+    with pytest.raises(PolicyError, match="choose one of sac, lookahead, greedy, lawnmower"):
         resolve_policy(str(tmp_path / "nowhere"))

@@ -75,6 +75,13 @@ class Plan:
     def end(self) -> float:
         return self.start + self.dt * len(self.rolls)
 
+    def until(self, gps_time: float) -> Plan | None:
+        """This plan's rolls that start before ``gps_time`` (None: none do)."""
+        if gps_time >= self.end:
+            return self
+        keep = math.ceil((gps_time - self.start) / self.dt - 1e-9)
+        return None if keep <= 0 else Plan(self.start, self.dt, self.rolls[:keep], self.round_id)
+
     def roll_at(self, gps_time: float) -> float | None:
         if not self.start <= gps_time < self.end:
             return None
@@ -146,7 +153,9 @@ class SimFlight:
             guarded = self._guarded(plan, now)
             if guarded is None:
                 return
-            self._plans = [p for p in self._plans if p.end > now] + [guarded]
+            # A newer plan overrides older ones from its start on: they never fly again after.
+            older = (p.until(guarded.start) for p in self._plans if p.end > now)
+            self._plans = [p for p in older if p is not None] + [guarded]
         log.debug(
             "plan of round %d: %d rolls from GPS %.3f", plan.round_id, len(plan.rolls), plan.start
         )

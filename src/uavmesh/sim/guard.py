@@ -3,9 +3,10 @@
 The ground plans from poses that are seconds old and its plans cross a lossy radio; nothing
 it sends may take the aircraft off the map (as ArduPilot's fence acts on board, not on the
 ground station). Before a plan is accepted the aircraft flies it in its head, from its own
-current state, with the planner's kinematics: a plan that would leave the map, or end where
-no loiter circle fits inside, is cut after its last roll that leaves a loiter (the on-board
-:class:`~uavmesh.sim.failsafe.SafeLoiter` then flies); a plan with no such roll is refused,
+current state, with the planner's kinematics, followed by the on-board loiter
+(:class:`~uavmesh.sim.failsafe.SafeLoiter`): a plan after which that flight would leave the
+map is cut after its longest prefix that keeps it inside (the loiter then flies on); a plan
+with no such prefix is refused,
 and one whose start passed more than ``stale_after_s`` ago is dropped. While flying, a
 planned roll whose next step would leave the map is replaced by the loiter's (a backstop for
 what the model did not foresee: gusts, on hardware).
@@ -57,12 +58,9 @@ class PlanGuard:
 
     loiter: SafeLoiter
     stale_after_s: float
+    tail_steps: int = 30
+    """Steps of loiter after a plan that must stay on the map too."""
     counts: GuardCounts = field(default_factory=GuardCounts)
-
-    def can_hold(self, a: Aircraft) -> bool:
-        """Whether a loiter circle (either way round) fits inside the map from ``a``."""
-        return any(self.loiter.circle_fits(*self.loiter.centre(a.x, a.y, a.psi, sign))
-                   for sign in (1.0, -1.0))
 
     def vet(self, rolls: Sequence[float], start: float, plan_dt: float, now: float,
             aircraft: Aircraft, step_s: float, before: RollLaw) -> Verdict:
@@ -86,24 +84,36 @@ class PlanGuard:
         end = start + plan_dt * len(rolls)
         if start < now - self.stale_after_s or end <= now:
             return Verdict(0, "stale")
+        if self._safe(rolls, start, plan_dt, now, aircraft, step_s, before):
+            return Verdict(len(rolls), "ok")
+        keep = len(rolls) - 1
+        while keep > 0 and not self._safe(rolls[:keep], start, plan_dt, now, aircraft, step_s,
+                                          before):
+            keep -= 1
+        return Verdict(keep, "would leave no loiter inside the map")
+
+    def _safe(self, rolls: Sequence[float], start: float, plan_dt: float, now: float,
+              aircraft: Aircraft, step_s: float, before: RollLaw) -> bool:
+        """Whether flying ``rolls`` (what comes before them, then the loiter for
+        ``tail_steps``) keeps the aircraft on the map all along."""
+        end = start + plan_dt * len(rolls)
         a = aircraft.copy()
-        safe = 0  # rolls flown so far that leave a loiter inside
-        t, last = now, 0.0
-        while t < end - 1e-9:
+        t, last, tail = now, 0.0, 0
+        while tail < self.tail_steps:
             index = int((t - start) / plan_dt + 1e-9) if t >= start else -1
-            roll = rolls[index] if index >= 0 else before(t, a)
+            roll = rolls[index] if 0 <= index < len(rolls) else None
+            if roll is None and t < start:
+                roll = before(t, a)
             if roll is None:
                 roll = self.loiter(_Pose(a.x, a.y, a.psi, last))
+            if t >= end - 1e-9:
+                tail += 1
             last = roll
             a.step(roll, step_s)
             t += step_s
             if not a.on_map(self.loiter.map_size):
-                return Verdict(safe, "leaves the map")
-            if index >= 0 and self.can_hold(a):
-                safe = index + 1
-        if safe == len(rolls):
-            return Verdict(safe, "ok")
-        return Verdict(safe, "ends with no loiter inside")
+                return False
+        return True
 
     def in_flight(self, roll: float, aircraft: Aircraft, step_s: float) -> bool:
         """Whether flying ``roll`` for one step keeps the aircraft on the map; counts a no."""
