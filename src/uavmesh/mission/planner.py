@@ -94,7 +94,8 @@ class RoundPlanner:
         self._tt: TurnTakingPlanner | None = None
         self._policies: list[Policy] = [
             build_policy(policy, PolicySpec(preset, n_uavs, i, seed, directory=sac_dir,
-                                            wind_known=False), mission=True)
+                                            round_steps=horizon, wind_known=False),
+                         mission=True)
             for i in range(n_uavs)
         ]
         critics = [p for p in self._policies if isinstance(p, ValuePolicy)]

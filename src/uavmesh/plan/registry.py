@@ -18,6 +18,7 @@ onnxruntime loads when one is built.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -62,6 +63,9 @@ class PolicySpec:
     """Windowed observations (else the full map): picks the shipped SAC policy."""
     directory: Path | None = None
     """A trained-policy directory for ``sac`` (default: the one shipped for the preset)."""
+    round_steps: int | None = None
+    """Steps the caller flies before it plans again from a fresh world (a mission's round);
+    a planner that looks further ahead need not replan within one. None: every step."""
     wind_known: bool = True
     """Whether the world the policy flies has the true wind. The mission's planning world has
     only an estimate, so a policy must not tune itself to it (the lawnmower's lane spacing
@@ -95,9 +99,12 @@ def _shipped_sac(spec: PolicySpec) -> Policy:
 
 
 def _lookahead(spec: PolicySpec) -> Policy:
-    from uavmesh.plan.lookahead import LookaheadPolicy
+    from uavmesh.plan.lookahead import LookaheadConfig, LookaheadPolicy
 
-    return LookaheadPolicy()
+    config = LookaheadConfig()
+    if spec.round_steps is not None:  # one search per round: the round's world is fresh
+        config = dataclasses.replace(config, replan_every=min(spec.round_steps, config.horizon))
+    return LookaheadPolicy(config)
 
 
 def _entries(*entries: PolicyEntry) -> dict[str, PolicyEntry]:
