@@ -76,9 +76,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    " as it keeps up)")
     p.add_argument("--fixed-speed", action="store_true",
                    help="never slow down (delays then grow with the machine's load)")
-    p.add_argument("--policy", default="lookahead", metavar="NAME|DIR",
-                   help=f"planner: {', '.join(policy_names(mission=True))} (default lookahead: "
-                   "it maps best) or a trained policy directory")
+    p.add_argument("--policy", default="sac", metavar="NAME|DIR",
+                   help=f"planner: {', '.join(policy_names(mission=True))} (default sac: the "
+                   "shipped policy, turn-taking) or a trained policy directory")
     p.add_argument("--preset", default="uavmesh", help="POMDP preset (default uavmesh)")
     p.add_argument("--relay", action="store_true",
                    help="add a relay half-way between the ground station and the map")

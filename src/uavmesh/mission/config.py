@@ -48,7 +48,7 @@ class MissionConfig:
     uavs: int = 3
     duration_s: float = 300.0
     speed: float = 5.0
-    policy: str = "lookahead"
+    policy: str = "sac"
     """A policy registered for missions (:mod:`uavmesh.plan.registry`) or a trained policy
     directory."""
     preset: str = "uavmesh"
