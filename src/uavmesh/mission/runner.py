@@ -299,6 +299,7 @@ class Mission:
             off = sum(1 for s in states if since <= s.time <= until
                       and not _on_map(s.x, s.y, live.picture.preset.shape))
             left = node.sim.flight.left_map_at
+            guard = _guard(node)
             s = lines.get(h)
             out.append(UavSummary(
                 uav=h, packets=s.packets if s else 0, drops=s.drops if s else 0,
@@ -307,8 +308,7 @@ class Mission:
                 delay_q3=s.delay_q3 if s else None, delay_p95=s.delay_p95 if s else None,
                 plans_sent=live.loop.stats.plans_sent[h], plans_received=len(onboard.received()),
                 plans_late=onboard.late(), geofence_cuts=live.loop.planner.geofence_cuts[i],
-                onboard_cuts=_guard(node).cut + _guard(node).refused,
-                onboard_stale=_guard(node).stale,
+                onboard_cuts=guard.cut + guard.refused, onboard_stale=guard.stale,
                 plan_covered=follow.covered,
                 plan_followed=follow.followed, off_map_steps=off,
                 left_map_at=None if left is None else unix_to_gps(left) - live.gps0,

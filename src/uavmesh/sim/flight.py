@@ -186,7 +186,8 @@ class SimFlight:
                                  before)
         if verdict.keep == len(plan.rolls):
             return plan
-        log.info("plan of round %d: %s; %s", plan.round_id, verdict.reason,
+        log.info("plan of round %d: %s; %s", plan.round_id,
+                 "would leave no loiter inside the map" if verdict.keep else verdict.reason,
                  f"flying {verdict.keep} of its {len(plan.rolls)} rolls" if verdict.keep
                  else "not flown")
         if verdict.keep == 0:

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from uavmesh.plan.aircraft import Aircraft
+from uavmesh.plan.aircraft import Aircraft, on_map
 from uavmesh.sim.failsafe import SafeLoiter
 
 __all__ = ["GuardCounts", "PlanGuard", "Verdict"]
@@ -84,13 +84,10 @@ class PlanGuard:
         end = start + plan_dt * len(rolls)
         if start < now - self.stale_after_s or end <= now:
             return Verdict(0, "stale")
-        if self._safe(rolls, start, plan_dt, now, aircraft, step_s, before):
-            return Verdict(len(rolls), "ok")
-        keep = len(rolls) - 1
-        while keep > 0 and not self._safe(rolls[:keep], start, plan_dt, now, aircraft, step_s,
-                                          before):
-            keep -= 1
-        return Verdict(keep, "would leave no loiter inside the map")
+        for keep in range(len(rolls), 0, -1):  # the longest safe prefix
+            if self._safe(rolls[:keep], start, plan_dt, now, aircraft, step_s, before):
+                return Verdict(keep, "ok" if keep == len(rolls) else "cut")
+        return Verdict(0, "would leave no loiter inside the map")
 
     def _safe(self, rolls: Sequence[float], start: float, plan_dt: float, now: float,
               aircraft: Aircraft, step_s: float, before: RollLaw) -> bool:
@@ -118,8 +115,7 @@ class PlanGuard:
     def in_flight(self, roll: float, aircraft: Aircraft, step_s: float) -> bool:
         """Whether flying ``roll`` for one step keeps the aircraft on the map; counts a no."""
         x, y, _psi = aircraft.next_pose(roll, step_s)
-        nx, ny = self.loiter.map_size
-        ok = 0 <= round(x) < nx and 0 <= round(y) < ny
+        ok = on_map((round(x), round(y)), self.loiter.map_size)
         self.counts.in_flight += int(not ok)
         return ok
 
