@@ -9,6 +9,16 @@ import pytest
 from uavmesh.ground.config import SIGNING_KEY_ENV, load_config, load_signing_key
 from uavmesh.ground.errors import GroundConfigError
 
+MAP = """[radio]
+port = "x"
+[map]
+origin_latitude = 46.5
+origin_longitude = 6.5
+cell_m = 10.0
+width = 100
+height = 50
+"""
+
 
 def write(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "ground.toml"
@@ -55,11 +65,31 @@ def test_defaults(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     ('[radio]\nport = "x"\nbaud = -1\n', "radio.baud"),
     ('[radio]\nport = "x"\n[extra]\na = 1\n', "extra"),
     ('[radio]\nport = 5\n', "radio.port"),
+    (f'{MAP.replace("origin_latitude = 46.5", "origin_latitude = 95.0")}', "map.origin_latitude"),
+    (f'{MAP.replace("width = 100", "width = 0")}', "map.width"),
+    (f'{MAP.replace("width = 100", "width = 10.5")}', "map.width"),
+    (f'{MAP.replace("cell_m = 10.0", "cell_m = 0.0")}', "map.cell_m"),
+    (f'{MAP.replace("height = 50", "")}', "map.height"),
+    (f'{MAP}[plan]\nuavs = ["uav1", "uav1"]\n', "plan.uavs"),
+    (f'{MAP}[plan]\nuavs = ["uav 1"]\n', "plan.uavs"),
+    (f'{MAP}[plan]\nplan_copies = 9\n', "plan.plan_copies"),
+    (f'{MAP}[plan]\nloiter_roll_deg = 60.0\n', "plan.loiter_roll_deg"),
+    (f'{MAP}[plan]\npolicy = ""\n', "plan.policy"),
+    (f'{MAP}[plan]\nhorizon = 3\n', "plan.horizon"),
 ])
 def test_bad_configs_name_the_key(tmp_path: Path, text: str, key: str) -> None:
     with pytest.raises(GroundConfigError) as info:
         load_config(write(tmp_path, text))
     assert info.value.key == key and str(info.value).startswith(key)
+
+
+def test_plan_and_map(tmp_path: Path) -> None:
+    config = load_config(write(tmp_path, MAP + '[plan]\npolicy = "lawnmower"\nuavs = ["a", "b"]\n'))
+    assert config.plan.policy == "lawnmower" and config.plan.uavs == ["a", "b"]
+    assert config.map is not None and (config.map.width, config.map.height) == (100, 50)
+    assert config.map.origin_altitude_m == 0.0 and config.plan.plan_copies == 2
+    bare = load_config(write(tmp_path, '[radio]\nport = "x"\n'))
+    assert bare.map is None and bare.plan.policy is None  # no plan unless asked for
 
 
 def test_not_toml(tmp_path: Path) -> None:

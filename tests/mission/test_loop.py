@@ -11,7 +11,7 @@ from uavmesh.clock import ManualClock
 from uavmesh.errors import UavmeshError
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
-from uavmesh.mission.loop import PLAN_TOPIC, PlannerLoop
+from uavmesh.mission.loop import PLAN_TOPIC, LoopSettings, PlannerLoop
 from uavmesh.mission.picture import FIX_TYPE, WIND_TYPE, GroundPicture
 from uavmesh.mission.planner import RoundPlanner
 from uavmesh.mission.tracks import GeoFrame
@@ -43,8 +43,9 @@ def make_loop(tmp_path: Any, **changes: Any) -> tuple[PlannerLoop, Sender, Manua
     world = build_world(preset, 2, 1)
     picture = GroundPicture(preset, world.prior, FRAME, config.hostnames, GPS0)
     sender, clock = Sender(), ManualClock(gps_to_unix(GPS0))
-    loop = PlannerLoop(config, picture, RoundPlanner(preset, 2, "lawnmower"), sender,
-                       load_typestore(), clock, truth_wind=world.true_wind(), latency=lambda: 0.3)
+    loop = PlannerLoop(LoopSettings.of(config), picture, RoundPlanner(preset, 2, "lawnmower"),
+                       sender, load_typestore(), clock, truth_wind=world.true_wind(),
+                       latency=lambda: 0.3)
     return loop, sender, clock
 
 

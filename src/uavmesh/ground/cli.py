@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from uavmesh.ground.config import GroundConfig
+    from uavmesh.ground.runner import StationTask, TaskFactory
     from uavmesh.ground.store import Store
 
 EXIT_USAGE = 2
@@ -48,6 +50,9 @@ def _register_ground(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-payload", type=int, default=256, metavar="N",
                         help="radio payload limit of the capture's radios (replay; default 256)")
     _msg_path_option(parser)
+    parser.add_argument("--plan", metavar="POLICY",
+                        help="plan for the fleet with this policy (lawnmower, sac, ...; "
+                        "overrides plan.policy; needs [plan] uavs and [map] in the config)")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.set_defaults(handler=run_ground)
 
@@ -113,13 +118,30 @@ def run_ground(args: argparse.Namespace) -> int:
 
     try:
         if args.replay is not None:
+            if args.plan is not None:
+                return _usage_error("ground", "--plan runs on the live station, not --replay")
             return run_replay(args)
         if args.config is None:
             return _usage_error("ground", "give --config ground.toml (live) or --replay CAPTURE")
-        return run_live(args)
+        return run_live(args, _planner_factory(args.plan))
     except GroundConfigError as exc:
         where = f"{args.config}: " if args.config is not None else ""
         return _usage_error("ground", f"{where}{exc}")
+
+
+def _planner_factory(policy: str | None) -> TaskFactory:
+    """The planner loop of ``--plan`` / ``[plan]`` (the wiring reaches up to the mission's
+    planner, which ``ground`` itself may not import)."""
+
+    def build(config: GroundConfig, typestore: Any) -> StationTask | None:
+        if policy is None and config.plan.policy is None:
+            return None  # no plan: the mission's machinery stays unloaded
+        from uavmesh.mission.groundplan import StationPlanner, plan_setup
+
+        setup = plan_setup(config, policy)
+        return None if setup is None else StationPlanner(setup, typestore)
+
+    return build
 
 
 def run_query(args: argparse.Namespace) -> int:

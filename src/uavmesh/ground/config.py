@@ -20,12 +20,27 @@
     [messages]
     paths = ["./msgs"]                  # extra <pkg>/msg/<Type>.msg directories
 
-Credentials never live in this file: a password inside ``store.db`` is refused.
+    [plan]                              # optional: plan for the fleet (``--plan`` overrides)
+    policy = "lawnmower"                # a mission policy or a trained policy directory
+    uavs = ["uav1", "uav2"]             # the aircraft planned for, by hostname
+    preset = "uavmesh"                  # the planner's POMDP numbers (its map shape: [map])
+
+    [map]                               # required with a plan: the planned area, geolocated
+    origin_latitude = 46.5191           # cell (0, 0), degrees WGS-84
+    origin_longitude = 6.5668
+    cell_m = 10.0                       # metres per cell
+    width = 100                         # cells east
+    height = 50                         # cells north
+
+Credentials never live in this file: a password inside ``store.db`` is refused. The plan's
+keys are checked here as numbers and names; what they name (policy, preset) is checked by
+the planner when the station starts (a bad one exits 2 the same way).
 """
 
 from __future__ import annotations
 
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Literal
@@ -72,12 +87,54 @@ class MessagesConfig(_Section):
     paths: list[Path] = Field(default_factory=list)
 
 
+HOSTNAME_PATTERN = r"^[A-Za-z0-9_-]{1,32}$"
+MAX_PLANNED_UAVS = 16
+
+
+class PlanConfig(_Section):
+    """``[plan]``: the planner loop the station runs (with ``policy`` or ``--plan``)."""
+
+    policy: str | None = Field(default=None, min_length=1)
+    uavs: list[str] = Field(default_factory=list, max_length=MAX_PLANNED_UAVS)
+    preset: str = "uavmesh"
+    seed: int = 0
+    loiter_roll_deg: float = Field(default=30.0, ge=5.0, le=40.0)
+    """The on-board loiter's roll (what the aircraft fly between plans)."""
+    uplink_lead_s: float = Field(default=0.6, ge=0.0, le=30.0)
+    plan_copies: int = Field(default=2, ge=1, le=5)
+    wind_noise: float = Field(default=0.02, ge=0.0)
+    wind_points: int = Field(default=150, ge=10)
+
+    @field_validator("uavs")
+    @classmethod
+    def _hostnames(cls, value: list[str]) -> list[str]:
+        for name in value:
+            if not re.fullmatch(HOSTNAME_PATTERN, name):
+                raise ValueError(f"not a hostname: {name!r}")
+        if len(set(value)) != len(value):
+            raise ValueError("a hostname is listed twice")
+        return value
+
+
+class MapConfig(_Section):
+    """``[map]``: the planned area; cell ``(0, 0)`` at the origin, x east, y north."""
+
+    origin_latitude: float = Field(ge=-90.0, le=90.0)
+    origin_longitude: float = Field(ge=-180.0, le=180.0)
+    origin_altitude_m: float = 0.0
+    cell_m: float = Field(gt=0.0, le=10_000.0)
+    width: int = Field(ge=2, le=10_000)
+    height: int = Field(ge=2, le=10_000)
+
+
 class GroundConfig(_Section):
     radio: RadioConfig | None = None  # required for live reception, not for --replay
     store: StoreConfig = StoreConfig()
     capture: CaptureConfig = CaptureConfig()
     signing: SigningConfig = SigningConfig()
     messages: MessagesConfig = MessagesConfig()
+    plan: PlanConfig = PlanConfig()
+    map: MapConfig | None = None  # required with a plan
 
     def db_password(self) -> str | None:
         """The database password from ``store.password_file`` (None: libpq's environment)."""

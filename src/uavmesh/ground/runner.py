@@ -1,4 +1,8 @@
-"""What ``uavmesh ground`` runs: the live station on an XBee radio, or a capture replay."""
+"""What ``uavmesh ground`` runs: the live station on an XBee radio, or a capture replay.
+
+The live station can carry a :class:`StationTask` (the planner of ``--plan``, built by the
+command's wiring from a layer above): started once the station runs, stopped before it closes.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,10 @@ import logging
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import closing, contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from uavmesh.ground.config import GroundConfig, load_config, load_signing_key
 from uavmesh.ground.errors import GroundConfigError
@@ -22,6 +26,23 @@ log = logging.getLogger(__name__)
 STATUS_INTERVAL_S = 1.0
 PLAIN_STATUS_EVERY = 10
 """Without a terminal, one status line every this many intervals."""
+
+
+class StationTask(Protocol):
+    """Work that runs on the live station (``uavmesh ground --plan``: the planner loop)."""
+
+    def start(self, station: Any) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def status_line(self) -> str: ...
+
+    def summary(self) -> dict[str, Any]: ...
+
+
+TaskFactory = Callable[[GroundConfig, Any], StationTask | None]
+"""Builds the task from the loaded configuration and typestore (None: no task); raises
+:class:`GroundConfigError` naming a bad key, before the radio opens."""
 
 
 def _config(args: argparse.Namespace) -> GroundConfig:
@@ -82,8 +103,13 @@ def _stop_on_signals() -> Iterator[threading.Event]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def run_live(args: argparse.Namespace) -> int:
-    """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM."""
+def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None) -> int:
+    """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM.
+
+    With a task (``task_factory``), print its summary as one JSON line on exit.
+    """
+    import json
+
     from uavmesh.ground.station import GroundStation
     from uavmesh.radio import open_transport
 
@@ -91,6 +117,7 @@ def run_live(args: argparse.Namespace) -> int:
     if config.radio is None:
         raise GroundConfigError("radio", "required key is missing (radio.port) for live mode")
     signer, typestore = _signer(config), _typestore(args, config)
+    task = task_factory(config, typestore) if task_factory is not None else None
     capture: Path | None = args.capture or config.capture.path
     with _open(config, args.db) as store, \
             closing(open_transport(config.radio.url)) as transport, \
@@ -100,11 +127,20 @@ def run_live(args: argparse.Namespace) -> int:
             _stop_on_signals() as stop:
         log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,
                  store.url, capture or "off")
-        _status_loop(station, stop, quiet=args.quiet)
+        if task is None:
+            _status_loop(station, stop, quiet=args.quiet)
+            return 0
+        task.start(station)
+        try:
+            _status_loop(station, stop, quiet=args.quiet, extra=task.status_line)
+        finally:
+            task.stop()
+    print(json.dumps(task.summary()), flush=True)
     return 0
 
 
-def _status_loop(station: Any, stop: threading.Event, *, quiet: bool) -> None:
+def _status_loop(station: Any, stop: threading.Event, *, quiet: bool,
+                 extra: Callable[[], str] | None = None) -> None:
     tty = sys.stdout.isatty()
     tick = 0
     try:
@@ -113,6 +149,8 @@ def _status_loop(station: Any, stop: threading.Event, *, quiet: bool) -> None:
             if quiet:
                 continue
             line = station.status().line()
+            if extra is not None:
+                line += "  " + extra()
             if tty:
                 sys.stdout.write("\r\x1b[2K" + line)
                 sys.stdout.flush()

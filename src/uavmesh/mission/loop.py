@@ -9,6 +9,11 @@ rolls it was sent (:mod:`uavmesh.mission.predict`), plans the round
 (``header.stamp`` = ``T_k``) through the ground station. When it wakes too late for ``T_k``
 (a slow machine) it moves the round to the next start it can still make; in between, the
 aircraft loiter (:mod:`uavmesh.sim.failsafe`).
+
+The loop knows the ground station only as an :class:`Uplink` (rows in, messages out) and its
+settings as :class:`LoopSettings`: ``uavmesh mission`` runs it on the emulated fleet's
+station and mission clock, ``uavmesh ground --plan`` on the live station and the system clock
+(:mod:`uavmesh.mission.groundplan`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from numpy.typing import NDArray
 
 from uavmesh.clock import Clock
 from uavmesh.errors import UavmeshError
+from uavmesh.ground.feed import RowCallback, Subscription
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.picture import GroundPicture
@@ -38,7 +44,8 @@ from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import stamped
 
-__all__ = ["PLAN_TOPIC", "HistoryPoint", "PlannerLoop", "RoundRecord", "Sender"]
+__all__ = ["PLAN_TOPIC", "HistoryPoint", "LoopSettings", "PlannerLoop", "RoundRecord", "Sender",
+           "Uplink"]
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +62,37 @@ class Sender(Protocol):
     """What the loop sends through (:class:`~uavmesh.ground.GroundStation`)."""
 
     def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool: ...
+
+
+class Uplink(Sender, Protocol):
+    """A ground station as the loop uses it: sends plans, and feeds it the rows it stored."""
+
+    def subscribe(self, callback: RowCallback) -> Subscription: ...
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """The numbers the loop runs by (simulated seconds; see :class:`MissionConfig`)."""
+
+    round_s: float
+    uplink_lead_s: float = 0.6
+    plan_copies: int = 2
+    loiter_roll_deg: float = 30.0
+    wind_points: int = 150
+    final_wind_points: int = 300
+    wind_noise: float = 0.02
+    cut_uplink_at_s: float | None = None
+    speed: float = 1.0
+    """The clock's rate, where the clock does not say (a paced clock has ``rate``)."""
+
+    @classmethod
+    def of(cls, config: MissionConfig) -> LoopSettings:
+        """A mission's settings."""
+        return cls(round_s=config.round_s, uplink_lead_s=config.uplink_lead_s,
+                   plan_copies=config.plan_copies, loiter_roll_deg=config.loiter_roll_deg,
+                   wind_points=config.wind_points, final_wind_points=config.final_wind_points,
+                   wind_noise=config.wind_noise, cut_uplink_at_s=config.cut_uplink_at_s,
+                   speed=config.speed)
 
 
 @dataclass(frozen=True)
@@ -98,7 +136,7 @@ class LoopStats:
 class PlannerLoop:
     """Runs the rounds on its own thread (:meth:`start`), or one at a time (:meth:`run_round`)."""
 
-    def __init__(self, config: MissionConfig, picture: GroundPicture, planner: RoundPlanner,
+    def __init__(self, config: LoopSettings, picture: GroundPicture, planner: RoundPlanner,
                  sender: Sender, typestore: Any, clock: Clock, *,
                  truth_wind: FloatArray | None = None,
                  latency: Callable[[], float] | None = None) -> None:
@@ -141,6 +179,10 @@ class PlannerLoop:
     def on_row(self, row: Row) -> None:
         """The store feed's callback (commit thread): queue the row and return."""
         self.rows.put(row)
+
+    def listen(self, uplink: Uplink) -> Subscription:
+        """Take every row ``uplink`` stores from now on (close the subscription to stop)."""
+        return uplink.subscribe(self.on_row)
 
     def _drain(self, until: float = math.inf) -> int:
         n = 0

@@ -35,7 +35,8 @@ from uavmesh.clock import ScaledClock
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionConfigError, MissionError
 from uavmesh.mission.fleet import BAUD, EmulatedFleet, OnboardPlans
-from uavmesh.mission.loop import PlannerLoop
+from uavmesh.mission.groundplan import ground_document
+from uavmesh.mission.loop import LoopSettings, PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
 from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
 from uavmesh.mission.picture import GroundPicture
@@ -171,7 +172,7 @@ class Mission:
         frame = GeoFrame(GeoOrigin(*c.origin))
         picture = GroundPicture(world.preset, world.prior, frame, c.hostnames, gps0)
         monitor = LinkMonitor(c.hostnames)
-        loop = PlannerLoop(c, picture, planner, station, typestore, clock,
+        loop = PlannerLoop(LoopSettings.of(c), picture, planner, station, typestore, clock,
                            truth_wind=world.true_wind(), latency=monitor.latency)
         pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, clock))
         fleet.mesh.follow_clock(clock)
@@ -179,7 +180,7 @@ class Mission:
                      time.monotonic(), pacer)
         self.live = live
         live.subscriptions = [store.feed.subscribe(monitor.on_row),
-                              store.feed.subscribe(loop.on_row)]
+                              loop.listen(station)]
         self._write_configs(fleet)
         station.start()
         fleet.start()
@@ -211,11 +212,10 @@ class Mission:
     def _write_configs(self, fleet: EmulatedFleet) -> None:
         directory = self.config.out_dir / "config"
         fleet.write_configs(directory)
-        doc = {"radio": {"port": fleet.ground_port, "baud": BAUD},
-               "store": {"db": self.config.db}}
+        doc = ground_document(self.config, fleet.world.shape, fleet.ground_port, BAUD)
         header = ("uavmesh ground --config ground.toml: the ground station of this mission"
-                  " (port: its emulated XBee).\nOn hardware set radio.port and radio.baud to"
-                  " the ground XBee's; see docs/mission.md.")
+                  " (port: its emulated XBee),\nplanning as it did ([plan], [map]). On hardware"
+                  " set radio.port and radio.baud to the ground XBee's;\nsee docs/mission.md.")
         (directory / "ground.toml").write_text(dumps(doc, header))
 
     def _fly(self, live: _Live) -> None:
