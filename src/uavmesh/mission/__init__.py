@@ -12,6 +12,8 @@ flight logs.
 * :class:`GroundPicture` (belief, located samples, wind estimate from received rows),
   :class:`RoundPlanner` (one round of plans), :class:`PlannerLoop` (the planning thread),
   :func:`fit_plume`.
+* :class:`StationPlanner` -- the planner loop on a live ground station (``uavmesh ground
+  --plan``), from ``ground.toml``'s ``[plan]`` and ``[map]`` (:func:`plan_setup`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from uavmesh.mission.errors import MissionConfigError, MissionError
 
 if TYPE_CHECKING:
     from uavmesh.mission.config import ROUND_STEPS, MissionConfig
-    from uavmesh.mission.loop import PlannerLoop
+    from uavmesh.mission.groundplan import StationPlanner, plan_setup
+    from uavmesh.mission.loop import LoopSettings, PlannerLoop
     from uavmesh.mission.picture import GroundPicture
     from uavmesh.mission.planner import RoundPlanner
     from uavmesh.mission.plume_fit import PlumeEstimate, fit_plume
@@ -34,6 +37,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ROUND_STEPS",
     "GroundPicture",
+    "LoopSettings",
     "Mission",
     "MissionConfig",
     "MissionConfigError",
@@ -43,15 +47,19 @@ __all__ = [
     "PlannerLoop",
     "PlumeEstimate",
     "RoundPlanner",
+    "StationPlanner",
     "UavSummary",
     "build_world",
     "fit_plume",
+    "plan_setup",
     "run_mission",
 ]
 
 _LAZY = {
     "ROUND_STEPS": "config", "MissionConfig": "config",
-    "PlannerLoop": "loop", "GroundPicture": "picture", "RoundPlanner": "planner",
+    "LoopSettings": "loop", "PlannerLoop": "loop",
+    "StationPlanner": "groundplan", "plan_setup": "groundplan",
+    "GroundPicture": "picture", "RoundPlanner": "planner",
     "PlumeEstimate": "plume_fit", "fit_plume": "plume_fit", "MissionResult": "result",
     "UavSummary": "result", "Mission": "runner", "run_mission": "runner",
     "MissionWorld": "world", "build_world": "world",
