@@ -85,7 +85,8 @@ def test_ground_restart_mid_stream_recovers_by_itself(typestore: Any) -> None:
     assert max(first.values()) - restarted < 15
     assert sim.uav.all_acked and sim.ground.hostname(UAV) == "uav1"
     stats = sim.ground.stats()[UAV]
-    assert stats.unknown_source > 0  # it answered '3' and the UAV re-registered
+    # it answered '3' (the source had no state yet) and the UAV re-registered
+    assert sim.ground.stranger_stats().unknown_source > 0
     assert all(c.samples > 50 for c in stats.codes.values())
     check_payloads(sim)
 
@@ -171,7 +172,8 @@ def test_signed_mode_rejects_forged_tampered_replayed_accepts_genuine(typestore:
     # The UAV node refused the forged '3' and acks (bad frames go to its receiver role).
     uav_receiver = sim.uav_node.receiver
     assert uav_receiver is not None
-    assert uav_receiver.stats()[GROUND].bad["bad signature"] == 2 * injected["to_uav"]
+    from_ground = uav_receiver.stats().get(GROUND) or uav_receiver.stranger_stats()
+    assert from_ground.bad["bad signature"] == 2 * injected["to_uav"]
     genuine_acks = sum(1 for _at, p in channel.delivered
                        if p.dst == UAV and p.number >= 0 and p.payload[:2] == b"0,")
     assert sim.uav.stats().received["ack"] == genuine_acks and sim.uav.all_acked
@@ -207,7 +209,8 @@ def test_signing_mismatch_gets_nothing_through(
     sim.run(10.0)
     assert not sim.uav.all_acked and sim.uplink_samples == []
     assert sim.ground.registrations(UAV) == {}
-    bad = sim.ground.stats()[UAV].bad
+    assert UAV not in sim.ground.stats()  # nothing verified: the source never got state
+    bad = sim.ground.stranger_stats().bad
     if ground_key is not None:
         assert set(bad) == {"bad signature"} and bad["bad signature"] > 5
     else:

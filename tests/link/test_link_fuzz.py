@@ -147,11 +147,15 @@ def run_stream(items: list[tuple[int, bytes, float]], signer: Signer | None) -> 
             assert sample.hostname == receiver.hostname(source)
     stats = receiver.stats()
     assert len(stats) <= 3
-    for address, source_stats in stats.items():
-        seen = outcomes.get(address, Counter())
-        assert source_stats.frames == to_receiver[address]
-        assert sum(source_stats.bad.values()) == seen[Outcome.BAD]
-        for code in source_stats.codes.values():
+    every = [*stats.values(), receiver.stranger_stats()]  # strangers hold the evicted, too
+    # Exact: every frame and every bad frame is counted once, with state or without.
+    assert sum(s.frames for s in every) == sum(to_receiver.values())
+    assert sum(sum(s.bad.values()) for s in every) == sum(
+        seen[Outcome.BAD] for seen in outcomes.values())
+    for source_stats in every:
+        assert source_stats.frames <= to_receiver.get(source_stats.address, source_stats.frames)
+        retired = [source_stats.retired] if source_stats.retired is not None else []
+        for code in [*source_stats.codes.values(), *retired]:
             assert code.drops >= 0 and code.samples <= code.frames
             assert code.samples + code.duplicates + sum(code.bad.values()) == code.frames
 
@@ -180,7 +184,7 @@ def test_fuzz_signed_ground_decoding_path(
         assert result.sample is None and result.replies == ()
         if raw and len(raw) > 8:
             assert isinstance(result.frame, BadFrame)
-    assert all(s.hostname is None and not s.codes for s in receiver.stats().values())
+    assert receiver.stats() == {}  # nothing verified: no source got state
 
 
 def test_fuzz_target_reaches_samples() -> None:

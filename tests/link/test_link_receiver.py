@@ -83,7 +83,8 @@ def test_unknown_address_answered_with_3_rate_limited(typestore: Any) -> None:
     refused = ground.receive(UAV, spec)  # a spec before the hostname is not registered
     assert refused.outcome is Outcome.UNKNOWN_SOURCE and refused.replies == (b"3",)
     assert ground.registrations(UAV) == {}
-    assert ground.stats()[UAV].unknown_source == 4
+    assert UAV not in ground.stats()  # no hostname: no state, counted with the strangers
+    assert ground.stranger_stats().unknown_source == 5  # 4 from UAV, 1 from UAV + 1
 
 
 def test_unknown_code_answered_with_1(typestore: Any) -> None:
@@ -196,10 +197,16 @@ def test_spec_again_keeps_counts_new_type_replaces(typestore: Any) -> None:
     ground.receive(UAV, SpecFrame.for_layout(4, "wind", wind).encode())
     reg = ground.registrations(UAV)[4]
     assert (reg.topic, reg.type_name) == ("wind", "environ_msgs/msg/Wind")
-    assert ground.stats()[UAV].codes[4].drops == 0
-    # The topic moves to another code: the old code is forgotten.
+    code4 = ground.stats()[UAV].codes[4]  # the counters go on across the re-registration
+    assert (code4.topic, code4.frames, code4.samples, code4.drops) == ("wind", 2, 2, 1)
+    # The topic moves to another code: the old code is forgotten, its counts kept.
     ground.receive(UAV, SpecFrame.for_layout(5, "wind", wind).encode())
     assert set(ground.registrations(UAV)) == {5}
+    retired = ground.stats()[UAV].retired
+    assert retired is not None and (retired.frames, retired.samples) == (2, 2)
+    ground.receive(UAV, SpecFrame.for_layout(4, "pth", compile_layout(typestore, PTH, 256))
+                   .encode())
+    assert ground.stats()[UAV].codes[4].samples == 2  # code 4 again: its counts come back
 
 
 def test_new_hostname_forgets_codes(typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
@@ -238,15 +245,35 @@ def test_hostname_while_streaming_is_not_a_restart(typestore: Any) -> None:
     assert ground.stats()[UAV].codes[4].drops == 2
 
 
-def test_source_table_is_bounded(typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
-    ground = ReceiverSession(typestore, ManualClock(), max_sources=3)
+def test_junk_gets_no_state_and_the_table_evicts_the_idlest(
+    typestore: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    clock = ManualClock()
+    ground = ReceiverSession(typestore, clock, max_sources=3)
     for address in range(10):
-        ground.receive(address, b"\x00")
-    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
-        assert ground.receive(99, b"2,late").outcome is Outcome.REFUSED
-    assert ground.receive(99, data(0, 1.0)).replies == ()
-    assert len(ground.stats()) == 3 and ground.overflow_stats().bad == {"reserved code": 7}
-    assert "already tracking 3 sources" in caplog.text
+        ground.receive(address, b"\x00")  # junk: counted, no state
+    assert ground.stats() == {} and ground.stranger_stats().bad == {"reserved code": 10}
+    for address in range(100, 110):  # ten hostnames: the idlest are evicted
+        clock.advance(1.0)
+        assert ground.receive(address, b"2,h%d" % address).outcome is Outcome.HOSTNAME
+    assert sorted(ground.stats()) == [107, 108, 109]
+    assert ground.guard_stats().evicted_sources == 7
+    assert ground.stranger_stats().frames == 10 + 7  # the evicted sources' frames kept
+    assert ground.hostname(100) is None and ground.address_of("h100") is None
+    clock.advance(61.0)  # without a sensor a source expires
+    ground.receive(200, b"2,uav1")
+    assert sorted(ground.stats()) == [200] and ground.guard_stats().expired_sources == 3
+
+
+def test_registered_sources_outlive_unregistered_ones(typestore: Any) -> None:
+    clock = ManualClock()
+    ground = registered(typestore, clock, max_sources=2)
+    for address in range(1000):  # a hostname flood from spoofed addresses
+        clock.advance(0.01)
+        ground.receive(address, b"2,junk")
+    assert ground.hostname(UAV) == "uav1" and set(ground.registrations(UAV)) == {4}
+    assert ground.receive(UAV, data(0, 1.0)).outcome is Outcome.SAMPLE
+    assert ground.guard_stats().evicted_sources == 999
 
 
 def test_signed_ground(typestore: Any) -> None:

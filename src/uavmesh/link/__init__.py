@@ -3,7 +3,8 @@
 - :mod:`~uavmesh.link.frames`: the six frames, byte-exact ``encode`` / never-raising ``decode``.
 - :mod:`~uavmesh.link.signing`: the optional 8-byte HMAC trailer and key loading.
 - :class:`SenderSession`: the sender role (hostname, specs with back-off, data after ack).
-- :class:`ReceiverSession`: the receiver role (registrations, acks, counters, samples).
+- :class:`ReceiverSession`: the receiver role (registrations, acks, counters, samples), its
+  tables bounded by :class:`SessionLimits` (what they evicted: :class:`GuardStats`).
 - :class:`LinkEndpoint`: one node running both roles (uplink and downlink).
 
 Sessions are pure state machines on an injected :class:`~uavmesh.clock.Clock`; they do no I/O.
@@ -25,6 +26,7 @@ from uavmesh.link.frames import (
     describe,
     encode,
 )
+from uavmesh.link.limits import GuardStats, SessionLimits
 from uavmesh.link.receiver import (
     CodeStats,
     Outcome,
@@ -45,6 +47,7 @@ __all__ = [
     "DataFrame",
     "Frame",
     "FrameError",
+    "GuardStats",
     "HostnameFrame",
     "LinkEndpoint",
     "LinkError",
@@ -58,6 +61,7 @@ __all__ = [
     "SenderStats",
     "SensorState",
     "SessionError",
+    "SessionLimits",
     "Signer",
     "SigningError",
     "SourceStats",

@@ -73,6 +73,8 @@ class Reason(StrEnum):
     # Found by a session, not by the frame decoder:
     BAD_LENGTH = "bad length"
     REPLAYED = "replayed"
+    STALE = "stale"  # signed data older than the session's max_age
+    AHEAD = "ahead"  # signed data more than max_ahead ahead of the receive time
 
 
 def is_sensor_code(code: int) -> bool:

@@ -11,8 +11,16 @@ digests. Data from an unknown address is answered with ``3``, data for an unknow
 ``1,<code>`` (each at most once per ``reply_interval`` per source and code), so after a
 restart of either side the pair re-registers by itself.
 
+A hostile neighbour cannot lock the table (:mod:`uavmesh.link.limits`): a source gets state
+only with an accepted hostname frame (verified, when signing is on), every table is bounded
+and evicts its idlest entry, refused specs are rate-limited per source, and an unknown type
+name costs a lookup (:mod:`uavmesh.link.refusals`). With signing on, data whose GPS time is
+too far from its receive time (``max_age`` / ``max_ahead``) or not newer than a restored mark
+(:meth:`ReceiverSession.restore_marks`: what the store accepted before a restart) is refused.
+
 Counters per source and code: frames, samples, drops (seq gaps, wrap-aware), duplicates
-(dropped), late (reordered) frames, resyncs (sender restarts) and bad frames by reason.
+(dropped), late (reordered) frames, resyncs (sender restarts) and bad frames by reason; they
+survive re-registrations (:mod:`uavmesh.link.sources`).
 
 A UAV runs this same class for its downlink (plans from the ground); see
 :mod:`uavmesh.link.endpoint`.
@@ -20,16 +28,15 @@ A UAV runs this same class for its downlink (plans from the ground); see
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-from collections import Counter
-from collections.abc import Mapping
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
 from uavmesh.clock import Clock
-from uavmesh.codec import SIGNATURE_SIZE, Layout, compile_layout
-from uavmesh.errors import UavmeshError
+from uavmesh.codec import SIGNATURE_SIZE, Layout
 from uavmesh.link.errors import SessionError
 from uavmesh.link.frames import (
     AckFrame,
@@ -45,16 +52,29 @@ from uavmesh.link.frames import (
     encode,
     format_address,
 )
+from uavmesh.link.limits import GuardStats, SessionLimits, TokenBucket
+from uavmesh.link.marks import ReplayGuard
+from uavmesh.link.refusals import TypeResolver
 from uavmesh.link.signing import Signer
+from uavmesh.link.sources import (
+    CodeState,
+    CodeStats,
+    Registration,
+    SourceState,
+    SourceStats,
+    SourceTable,
+)
 from uavmesh.link.tracker import SeqTracker, Verdict
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from rosbags.typesys.store import Typestore
 
-log = logging.getLogger(__name__)
+__all__ = ["CodeStats", "Outcome", "Received", "ReceiverSession", "Registration", "Sample",
+           "SourceStats"]
 
-_MAX_TYPE_CACHE = 256
-_MAX_REPLY_MEMORY = 4096
+log = logging.getLogger(__name__)
 
 
 class Outcome(StrEnum):
@@ -64,25 +84,12 @@ class Outcome(StrEnum):
     DUPLICATE = "duplicate"  # a data frame seen before: dropped, counted
     BAD = "bad"  # not a valid frame, or invalid for its code: dropped, counted
     REGISTERED = "registered"  # a spec accepted: an ack is in the replies
-    REFUSED = "refused"  # a spec refused (digest mismatch, unknown type, too many sources)
+    REFUSED = "refused"  # a spec or hostname refused (digest mismatch, unknown type, allow-list)
     HOSTNAME = "hostname"  # a hostname frame recorded
     UNKNOWN_SOURCE = "unknown source"  # spec/data from an address without hostname: '3' replied
     UNKNOWN_CODE = "unknown code"  # data for an unregistered code: '1,<code>' replied
     CONTROL = "control"  # ack / unknown-sensor / unknown-hostname: for the sender role
-
-
-@dataclass(frozen=True)
-class Registration:
-    """One registered sensor of one source."""
-
-    code: int
-    topic: str
-    type_name: str
-    layout: Layout = field(repr=False, compare=False)
-
-    @property
-    def digest_hex(self) -> str:
-        return self.layout.digest_hex
+    IGNORED = "ignored"  # dropped unhandled, counted: outside the allow-list, rate-limited
 
 
 @dataclass(frozen=True)
@@ -128,62 +135,21 @@ class Received:
     replies: tuple[bytes, ...] = ()
 
 
-@dataclass(frozen=True)
-class CodeStats:
-    code: int
-    topic: str
-    type_name: str
-    frames: int  # data frames received for this code, all of them
-    samples: int  # delivered (fresh + late)
-    drops: int
-    duplicates: int
-    late: int
-    resyncs: int
-    bad: Mapping[str, int]  # per-code rejections: bad length, replayed
-
-
-@dataclass(frozen=True)
-class SourceStats:
-    address: int
-    hostname: str | None
-    frames: int  # every payload received from this address
-    bad: Mapping[str, int]  # every bad frame from this address, by reason
-    unknown_source: int  # frames answered (or answerable) with '3'
-    unknown_code: Mapping[int, int]  # data frames for unregistered codes, by code
-    codes: Mapping[int, CodeStats]
-
-
 @dataclass
-class _Code:
-    registration: Registration
-    tracker: SeqTracker
-    frames: int = 0
-    samples: int = 0
-    bad: Counter[str] = field(default_factory=Counter)
-    last_rx: float = float("-inf")
-
-
-@dataclass
-class _Source:
-    address: int
-    hostname: str | None = None
-    codes: dict[int, _Code] = field(default_factory=dict)
-    frames: int = 0
-    bad: Counter[str] = field(default_factory=Counter)
-    unknown_source: int = 0
-    unknown_code: Counter[int] = field(default_factory=Counter)
-    logged: set[str] = field(default_factory=set)
-
-    def name(self) -> str:
-        address = format_address(self.address)
-        return f"{self.hostname} [{address}]" if self.hostname else f"[{address}]"
+class _Counts:
+    rate_limited: int = 0
+    not_allowed: int = 0
+    evicted_codes: int = 0
+    evicted_replies: int = 0
+    logged: OrderedDict[Any, None] = field(default_factory=OrderedDict)
 
 
 class ReceiverSession:
     """The receiver state machine for every source that sends to us.
 
     ``typestore`` resolves and compiles message types (:func:`uavmesh.msgs.load_typestore`);
-    ``address`` is our own radio address (needed with ``signer``: replies are signed).
+    ``address`` is our own radio address (needed with ``signer``: replies are signed);
+    ``limits`` bounds every table (``max_sources``, when given, overrides its field).
     """
 
     def __init__(
@@ -197,11 +163,14 @@ class ReceiverSession:
         replay_window: float = 60.0,
         reply_interval: float = 0.5,
         restart_silence: float = 2.0,
-        max_sources: int = 1024,
+        max_sources: int | None = None,
+        limits: SessionLimits | None = None,
     ) -> None:
         if signer is not None and address is None:
             raise SessionError("a signed session needs its own radio address")
-        self._typestore = typestore
+        limits = limits if limits is not None else SessionLimits()
+        if max_sources is not None:
+            limits = dataclasses.replace(limits, max_sources=max_sources)
         self._clock = clock
         self.max_payload = max_payload
         self.signer = signer
@@ -209,12 +178,16 @@ class ReceiverSession:
         self.replay_window = replay_window
         self.reply_interval = reply_interval
         self.restart_silence = restart_silence
-        self.max_sources = max_sources
-        self._sources: dict[int, _Source] = {}
-        self._overflow = _Source(address=-1)
-        self._layouts: dict[str, Layout | str] = {}
-        self._last_reply: dict[tuple[int, int], float] = {}
-        self._refusals_logged: set[tuple[int, int, str, bytes]] = set()
+        self.limits = limits
+        self._table = SourceTable(limits)
+        self._types = TypeResolver(typestore, max_payload, self.trailer, limits.max_refused_names)
+        self._last_reply: OrderedDict[tuple[int, int], float] = OrderedDict()
+        self._replay = ReplayGuard(limits)
+        self._counts = _Counts()
+
+    @property
+    def max_sources(self) -> int:
+        return self.limits.max_sources
 
     @property
     def trailer(self) -> int:
@@ -223,25 +196,38 @@ class ReceiverSession:
     # -- queries -------------------------------------------------------------------------
 
     def hostname(self, address: int) -> str | None:
-        source = self._sources.get(address)
+        source = self._table.get(address)
         return source.hostname if source else None
 
     def address_of(self, hostname: str) -> int | None:
         """The address that registered ``hostname`` (the most recent one if several did)."""
-        found = [s.address for s in self._sources.values() if s.hostname == hostname]
+        found = self._table.addresses_of(hostname)
         return found[-1] if found else None
 
     def registrations(self, address: int) -> dict[int, Registration]:
-        source = self._sources.get(address)
+        source = self._table.get(address)
         return {c: e.registration for c, e in source.codes.items()} if source else {}
 
     def stats(self) -> dict[int, SourceStats]:
-        """Counters per source address (sources beyond ``max_sources`` are not listed)."""
-        return {a: _source_stats(s) for a, s in self._sources.items()}
+        """Counters per source address with state (see :meth:`stranger_stats` for the rest)."""
+        return {s.address: s.stats() for s in self._table}
 
-    def overflow_stats(self) -> SourceStats:
-        """Frames from sources that arrived once ``max_sources`` addresses were tracked."""
-        return _source_stats(self._overflow)
+    def stranger_stats(self) -> SourceStats:
+        """Frames from sources without state (no accepted hostname yet, or evicted since)."""
+        return self._table.strangers.stats()
+
+    def guard_stats(self) -> GuardStats:
+        """What the bounds and checks evicted or refused (:class:`~uavmesh.link.GuardStats`)."""
+        c, table = self._counts, self._table
+        forgotten = sum(s.totals().forgotten for s in (*table, table.strangers))
+        return GuardStats(table.evicted, table.expired, c.evicted_codes, forgotten,
+                          self._types.evicted, c.evicted_replies, c.rate_limited,
+                          c.not_allowed, self._replay.restored)
+
+    def restore_marks(self, marks: Mapping[tuple[int, int], tuple[float, int]]) -> None:
+        """The newest accepted ``(GPS time, seq)`` per ``(address, code)`` before a restart:
+        with signing on, data not newer than its mark is refused as replayed."""
+        self._replay.restore(marks)
 
     # -- receiving -----------------------------------------------------------------------
 
@@ -253,60 +239,109 @@ class ReceiverSession:
         self, source: int, frame: Frame | BadFrame, rx_time: float | None = None
     ) -> Received:
         """Act on one decoded frame from ``source``; ``rx_time`` defaults to the clock."""
-        entry = self._source(source)
+        if not self.limits.allows_address(source):
+            self._counts.not_allowed += 1
+            return Received(frame, Outcome.IGNORED)
+        entry = self._table.get(source)
+        if entry is None:
+            return self._from_stranger(source, frame)
         entry.frames += 1
         if isinstance(frame, BadFrame):
-            return self._bad(entry, None, frame)
+            return self._bad(entry, None, frame, source)
+        now = self._clock.now()
         if isinstance(frame, DataFrame):
-            return self._on_data(entry, frame, self._clock.now() if rx_time is None else rx_time)
-        if isinstance(frame, SpecFrame):
-            return self._on_spec(entry, frame)
+            result = self._on_data(entry, frame, now if rx_time is None else rx_time, now)
+        elif isinstance(frame, SpecFrame):
+            result = self._on_spec(entry, frame, now)
+        elif isinstance(frame, HostnameFrame):
+            result = self._on_hostname(entry, frame)
+        else:
+            result = Received(frame, Outcome.CONTROL)
+        self._table.touch(entry, now)
+        return result
+
+    def _from_stranger(self, address: int, frame: Frame | BadFrame) -> Received:
+        """A frame from a source without state: only an accepted hostname creates some."""
+        strangers = self._table.strangers
         if isinstance(frame, HostnameFrame):
-            return self._on_hostname(source, entry, frame)
+            if not self.limits.allows_hostname(frame.hostname):
+                strangers.frames += 1
+                return self._not_allowed(address, frame)
+            entry = self._table.add(address, self._clock.now())
+            entry.frames += 1
+            return self._accept_hostname(entry, frame)
+        strangers.frames += 1
+        if isinstance(frame, BadFrame):
+            return self._bad(strangers, None, frame, address)
+        if isinstance(frame, (DataFrame, SpecFrame)):
+            strangers.unknown_source += 1
+            reply = self._reply_once(address, UnknownHostnameFrame())
+            return Received(frame, Outcome.UNKNOWN_SOURCE, replies=reply)
         return Received(frame, Outcome.CONTROL)
 
-    def _source(self, address: int) -> _Source:
-        entry = self._sources.get(address)
-        if entry is None:
-            if len(self._sources) >= self.max_sources:
-                return self._overflow
-            entry = self._sources[address] = _Source(address)
-        return entry
+    def _not_allowed(self, address: int, frame: HostnameFrame) -> Received:
+        """A hostname outside the allow-list: refused (logged once per name), then ignored."""
+        self._counts.not_allowed += 1
+        if not self._first_time(("hostname", frame.hostname)):
+            return Received(frame, Outcome.IGNORED)
+        log.warning("refusing hostname %r from [%s]: not in the fleet allow-list",
+                    frame.hostname, format_address(address))
+        return Received(frame, Outcome.REFUSED)
 
-    def _bad(self, source: _Source, code: _Code | None, bad: BadFrame) -> Received:
+    def _first_time(self, key: Any) -> bool:
+        """Whether ``key`` is new to the bounded memory of what was logged (and remember it)."""
+        logged = self._counts.logged
+        if key in logged:
+            logged.move_to_end(key)
+            return False
+        if len(logged) >= self.limits.max_reply_memory:
+            logged.popitem(last=False)
+        logged[key] = None
+        return True
+
+    def _bad(self, source: SourceState, code: CodeState | None, bad: BadFrame,
+             address: int) -> Received:
         source.bad[bad.reason] += 1
         if code is not None:
             code.bad[bad.reason] += 1
-        if bad.reason not in source.logged and source is not self._overflow:
+        name = source.name() if source.address == address else (
+            f"[{format_address(address)}] (no accepted hostname)")
+        if bad.reason not in source.logged:
             source.logged.add(bad.reason)
-            log.warning("bad frame from %s: %s (further ones logged at debug level)",
-                        source.name(), bad)
+            log.warning("bad frame from %s: %s (further ones logged at debug level)", name, bad)
         else:
-            log.debug("bad frame from %s: %s", source.name(), bad)
+            log.debug("bad frame from %s: %s", name, bad)
         return Received(bad, Outcome.BAD)
 
     # -- data ----------------------------------------------------------------------------
 
-    def _on_data(self, source: _Source, frame: DataFrame, rx_time: float) -> Received:
+    def _on_data(self, source: SourceState, frame: DataFrame, rx_time: float,
+                 now: float) -> Received:
         if source.hostname is None:
-            return self._unknown_source(source, frame)
+            source.unknown_source += 1
+            return Received(frame, Outcome.UNKNOWN_SOURCE,
+                            replies=self._reply_once(source.address, UnknownHostnameFrame()))
         code = source.codes.get(frame.code)
         if code is None:
             source.unknown_code[frame.code] += 1
             reply = self._reply_once(source.address, UnknownSensorFrame(frame.code))
             return Received(frame, Outcome.UNKNOWN_CODE, replies=reply)
         code.frames += 1
-        code.last_rx = self._clock.now()
+        code.last_rx = now
         reg = code.registration
         if len(frame.payload) != reg.layout.size:
             bad = BadFrame(Reason.BAD_LENGTH, f"code {frame.code} ({reg.topic}): payload of"
                            f" {len(frame.payload)} bytes, layout has {reg.layout.size}")
-            return self._bad(source, code, bad)
+            return self._bad(source, code, bad, source.address)
+        if self.signer is not None:
+            refused = self._replay.check(source.address, frame, rx_time)
+            if refused is not None:
+                return self._bad(source, code, refused, source.address)
         verdict = code.tracker.check(frame.seq, frame.gps_time)
         if verdict is Verdict.REPLAYED:
             bad = BadFrame(Reason.REPLAYED, f"code {frame.code} seq {frame.seq} GPS time"
                            f" {frame.gps_time} is outside the replay window")
-            return self._bad(source, code, bad)
+            return self._bad(source, code, bad, source.address)
         if verdict is Verdict.DUPLICATE:
             return Received(frame, Outcome.DUPLICATE)
         code.samples += 1
@@ -316,13 +351,6 @@ class ReceiverSession:
         )
         return Received(frame, Outcome.SAMPLE, sample=sample)
 
-    def _unknown_source(self, source: _Source, frame: Frame) -> Received:
-        source.unknown_source += 1
-        if source is self._overflow:
-            return Received(frame, Outcome.UNKNOWN_SOURCE)  # its hostname would be refused
-        reply = self._reply_once(source.address, UnknownHostnameFrame())
-        return Received(frame, Outcome.UNKNOWN_SOURCE, replies=reply)
-
     def _reply_once(
         self, address: int, frame: UnknownSensorFrame | UnknownHostnameFrame
     ) -> tuple[bytes, ...]:
@@ -330,38 +358,44 @@ class ReceiverSession:
         (a burst of in-flight data frames gets one answer)."""
         now = self._clock.now()
         key = (address, frame.code if isinstance(frame, UnknownSensorFrame) else -1)
-        if now - self._last_reply.get(key, float("-inf")) < self.reply_interval:
+        memory = self._last_reply
+        if now - memory.get(key, float("-inf")) < self.reply_interval:
             return ()
-        if len(self._last_reply) >= _MAX_REPLY_MEMORY:
-            self._last_reply.clear()
-        self._last_reply[key] = now
+        memory.pop(key, None)
+        if len(memory) >= self.limits.max_reply_memory:
+            memory.popitem(last=False)
+            self._counts.evicted_replies += 1
+        memory[key] = now
         return (self._wire(frame),)
 
     # -- registration --------------------------------------------------------------------
 
-    def _on_hostname(self, address: int, source: _Source, frame: HostnameFrame) -> Received:
-        if source is self._overflow:
-            log.warning("refusing hostname %r from [%s]: already tracking %d sources",
-                        frame.hostname, format_address(address), self.max_sources)
-            return Received(frame, Outcome.REFUSED)
+    def _on_hostname(self, source: SourceState, frame: HostnameFrame) -> Received:
         old = source.hostname
         if old == frame.hostname:
             self._maybe_restarted(source)
             return Received(frame, Outcome.HOSTNAME)
+        if not self.limits.allows_hostname(frame.hostname):
+            return self._not_allowed(source.address, frame)
         if old is not None:
             log.warning("%s now calls itself %r; forgetting its %d sensors", source.name(),
                         frame.hostname, len(source.codes))
+            for code in source.codes.values():
+                source.retire(code)
             source.codes.clear()
-        others = [s.name() for s in self._sources.values()
-                  if s.hostname == frame.hostname and s is not source]
+        return self._accept_hostname(source, frame)
+
+    def _accept_hostname(self, source: SourceState, frame: HostnameFrame) -> Received:
+        others = [format_address(a) for a in self._table.addresses_of(frame.hostname)
+                  if a != source.address]
         if others:
             log.warning("hostname %r of [%s] is also used by %s", frame.hostname,
-                        format_address(source.address), ", ".join(others))
-        source.hostname = frame.hostname
+                        format_address(source.address), ", ".join(others[:5]))
+        self._table.set_hostname(source, frame.hostname)
         log.info("registered hostname %s", source.name())
         return Received(frame, Outcome.HOSTNAME)
 
-    def _maybe_restarted(self, source: _Source) -> None:
+    def _maybe_restarted(self, source: SourceState) -> None:
         """A known hostname again: if its codes have been silent, the sender likely restarted
         (its seq starts over), so each code's count re-bases instead of counting a gap."""
         now = self._clock.now()
@@ -369,39 +403,52 @@ class ReceiverSession:
             if now - code.last_rx >= self.restart_silence:
                 code.tracker.expect_restart()
 
-    def _on_spec(self, source: _Source, frame: SpecFrame) -> Received:
+    def _on_spec(self, source: SourceState, frame: SpecFrame, now: float) -> Received:
         if source.hostname is None:
-            return self._unknown_source(source, frame)
-        layout = self._layout_for(frame)
+            source.unknown_source += 1
+            return Received(frame, Outcome.UNKNOWN_SOURCE,
+                            replies=self._reply_once(source.address, UnknownHostnameFrame()))
+        layout = self._layout_for(frame, now)
         if isinstance(layout, str):
-            self._refuse(source, frame, layout)
-            return Received(frame, Outcome.REFUSED)
+            return self._refuse(source, frame, layout, now)
         current = source.codes.get(frame.code)
         if current is None or not _same(current.registration, frame, layout):
             self._register(source, frame, layout)
         return Received(frame, Outcome.REGISTERED, replies=(self._wire(AckFrame(frame.code)),))
 
-    def _register(self, source: _Source, frame: SpecFrame, layout: Layout) -> None:
+    def _register(self, source: SourceState, frame: SpecFrame, layout: Layout) -> None:
         for code, entry in list(source.codes.items()):
             if entry.registration.topic == frame.topic and code != frame.code:
                 log.info("%s: topic %r moves from code %d to %d", source.name(), frame.topic,
                          code, frame.code)
-                del source.codes[code]
-        old = source.codes.get(frame.code)
+                source.retire(source.codes.pop(code))
+        old = source.codes.pop(frame.code, None)
         if old is not None:
             log.info("%s: code %d re-registered: %s on %r -> %s on %r", source.name(),
                      frame.code, old.registration.type_name, old.registration.topic,
                      layout.type, frame.topic)
+            source.retire(old)
         else:
             log.info("%s: code %d registered: %s on %r (digest %s)", source.name(), frame.code,
                      layout.type, frame.topic, layout.digest_hex)
-        tracker = SeqTracker(replay_window=self.replay_window, strict=self.signer is not None)
+        if len(source.codes) >= self.limits.max_codes:
+            self._evict_code(source)
+        tracker = SeqTracker(replay_window=self.replay_window, strict=self.signer is not None,
+                             memory=self.limits.duplicate_memory)
         reg = Registration(frame.code, frame.topic, layout.type, layout)
-        source.codes[frame.code] = _Code(reg, tracker)
+        source.codes[frame.code] = CodeState(reg, tracker, base=source.revive(frame.code))
 
-    def _layout_for(self, frame: SpecFrame) -> Layout | str:
+    def _evict_code(self, source: SourceState) -> None:
+        idlest = min(source.codes.values(), key=lambda c: c.last_rx)
+        log.warning("%s: %d sensors registered; forgetting the idlest, code %d (%s)",
+                    source.name(), len(source.codes), idlest.registration.code,
+                    idlest.registration.topic)
+        source.retire(source.codes.pop(idlest.registration.code))
+        self._counts.evicted_codes += 1
+
+    def _layout_for(self, frame: SpecFrame, now: float) -> Layout | str:
         """The ground's layout for the spec's type if its digest matches, else why not."""
-        layout = self._compiled(frame.type_name)
+        layout = self._types.layout(frame.type_name, now)
         if isinstance(layout, str):
             return layout
         if not layout.transmit:
@@ -415,33 +462,24 @@ class ReceiverSession:
             )
         return layout
 
-    def _compiled(self, type_name: str) -> Layout | str:
-        cached = self._layouts.get(type_name)
-        if cached is not None:
-            return cached
-        try:
-            result: Layout | str = compile_layout(
-                self._typestore, type_name, self.max_payload, self.trailer
-            )
-        except (UavmeshError, KeyError, ValueError) as exc:
-            result = f"cannot compile {type_name}: {exc}"
-        if len(self._layouts) >= _MAX_TYPE_CACHE:
-            self._layouts = {k: v for k, v in self._layouts.items() if not isinstance(v, str)}
-        self._layouts[type_name] = result
-        return result
-
-    def _refuse(self, source: _Source, frame: SpecFrame, why: str) -> None:
+    def _refuse(self, source: SourceState, frame: SpecFrame, why: str, now: float) -> Received:
+        """Refuse a spec: logged and answered as REFUSED within the source's refusal budget,
+        else dropped and counted (a spec flood costs a lookup per spec)."""
+        if source.refusals is None:
+            source.refusals = TokenBucket(self.limits.refusal_rate, self.limits.refusal_burst, now)
+        if not source.refusals.take(now):
+            self._counts.rate_limited += 1
+            return Received(frame, Outcome.IGNORED)
         old = source.codes.pop(frame.code, None)
-        key = (source.address, frame.code, frame.type_name, frame.digest)
-        first = key not in self._refusals_logged
-        if first and len(self._refusals_logged) >= _MAX_REPLY_MEMORY:
-            self._refusals_logged.clear()
-        self._refusals_logged.add(key)
+        if old is not None:
+            source.retire(old)
+        first = self._first_time((source.address, frame.code, frame.type_name, frame.digest))
         log.log(
             logging.WARNING if first or old else logging.DEBUG,
             "refusing sensor code %d (%s on %r) from %s: %s",
             frame.code, frame.type_name, frame.topic, source.name(), why,
         )
+        return Received(frame, Outcome.REFUSED)
 
     def _wire(self, frame: Frame) -> bytes:
         return encode(frame, source=self.address, signer=self.signer)
@@ -450,18 +488,3 @@ class ReceiverSession:
 def _same(reg: Registration, frame: SpecFrame, layout: Layout) -> bool:
     return (reg.topic, reg.type_name, reg.layout.digest) == (frame.topic, layout.type,
                                                             layout.digest)
-
-
-def _code_stats(entry: _Code) -> CodeStats:
-    reg, tracker = entry.registration, entry.tracker
-    return CodeStats(
-        reg.code, reg.topic, reg.type_name, entry.frames, entry.samples, tracker.drops,
-        tracker.duplicates, tracker.late, tracker.resyncs, dict(entry.bad),
-    )
-
-
-def _source_stats(source: _Source) -> SourceStats:
-    return SourceStats(
-        source.address, source.hostname, source.frames, dict(source.bad), source.unknown_source,
-        dict(source.unknown_code), {c: _code_stats(e) for c, e in source.codes.items()},
-    )

@@ -52,6 +52,7 @@ class SeqTracker:
         self.duplicates = 0
         self.late = 0
         self.resyncs = 0
+        self.forgotten = 0  # remembered frames dropped because ``memory`` was full
         self._started = False
         self._rebase = False
         self._top = 0  # unwrapped index of the highest sequence seen
@@ -129,3 +130,4 @@ class SeqTracker:
             self._seen.discard((seq, gps_time))
             if gps_time >= horizon:
                 self._evicted = max(self._evicted, gps_time)
+                self.forgotten += 1
