@@ -20,6 +20,21 @@
     [messages]
     paths = ["./msgs"]                  # extra <pkg>/msg/<Type>.msg directories
 
+    [link]                              # bounds against a hostile radio neighbour (defaults)
+    max_sources = 1024                  # sources with state; the idlest is evicted
+    unregistered_ttl_s = 60.0           # a source without sensors is forgotten when idle this long
+    max_codes = 64                      # sensor codes per source; the idlest is evicted
+    duplicate_memory = 1024             # frames remembered per code for duplicate detection
+    max_refused_names = 256             # refused type names / hostnames remembered
+    refusal_rate = 1.0                  # refused specs handled per source and second ...
+    refusal_burst = 20                  # ... after a burst; the rest dropped and counted
+    max_age_s = 600.0                   # signed data older than this is refused
+    max_ahead_s = 5.0                   # signed data further ahead of the ground's clock, too
+
+    [fleet]                             # optional allow-list: nothing else gets any state
+    hostnames = ["uav1", "uav2"]
+    addresses = ["0013A20040A1B2C3"]    # 64-bit radio addresses, 16 hex digits
+
 Credentials never live in this file: a password inside ``store.db`` is refused.
 """
 
@@ -34,6 +49,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from uavmesh.ground.errors import GroundConfigError, StoreUrlError
 from uavmesh.ground.store import DEFAULT_URL, parse_url
+from uavmesh.link.frames import valid_text
+from uavmesh.link.limits import SessionLimits
 from uavmesh.radio.config import RadioConfig
 
 SIGNING_KEY_ENV = "UAVMESH_SIGNING_KEY"
@@ -72,12 +89,65 @@ class MessagesConfig(_Section):
     paths: list[Path] = Field(default_factory=list)
 
 
+class LinkConfig(_Section):
+    """Bounds of the ground's receiver session (:class:`~uavmesh.link.SessionLimits`)."""
+
+    max_sources: int = Field(default=1024, ge=1)
+    unregistered_ttl_s: float = Field(default=60.0, gt=0)
+    max_codes: int = Field(default=64, ge=1)
+    duplicate_memory: int = Field(default=1024, ge=1)
+    max_refused_names: int = Field(default=256, ge=1)
+    refusal_rate: float = Field(default=1.0, ge=0)
+    refusal_burst: int = Field(default=20, ge=1)
+    max_age_s: float = Field(default=600.0, gt=0)
+    max_ahead_s: float = Field(default=5.0, ge=0)
+
+
+class FleetConfig(_Section):
+    """The optional allow-list: hostnames and/or radio addresses (16 hex digits)."""
+
+    hostnames: list[str] | None = None
+    addresses: list[str] | None = None
+
+    @field_validator("hostnames")
+    @classmethod
+    def _hostnames(cls, value: list[str] | None) -> list[str] | None:
+        for name in value or ():
+            if not valid_text(name):
+                raise ValueError(f"hostname {name!r} must match [A-Za-z0-9_./-]{{1,64}}")
+        return value
+
+    @field_validator("addresses")
+    @classmethod
+    def _addresses(cls, value: list[str] | None) -> list[str] | None:
+        for text in value or ():
+            if len(text) != 16 or any(c not in "0123456789abcdefABCDEF" for c in text):
+                raise ValueError(f"address {text!r} is not 16 hex digits")
+        return value
+
+
 class GroundConfig(_Section):
     radio: RadioConfig | None = None  # required for live reception, not for --replay
     store: StoreConfig = StoreConfig()
     capture: CaptureConfig = CaptureConfig()
     signing: SigningConfig = SigningConfig()
     messages: MessagesConfig = MessagesConfig()
+    link: LinkConfig = LinkConfig()
+    fleet: FleetConfig = FleetConfig()
+
+    def session_limits(self) -> SessionLimits:
+        """``[link]`` and ``[fleet]`` as the receiver session's limits."""
+        link, fleet = self.link, self.fleet
+        return SessionLimits(
+            max_sources=link.max_sources, unregistered_ttl=link.unregistered_ttl_s,
+            max_codes=link.max_codes, duplicate_memory=link.duplicate_memory,
+            max_refused_names=link.max_refused_names, refusal_rate=link.refusal_rate,
+            refusal_burst=link.refusal_burst, max_age=link.max_age_s,
+            max_ahead=link.max_ahead_s,
+            fleet_hostnames=frozenset(fleet.hostnames) if fleet.hostnames is not None else None,
+            fleet_addresses=(frozenset(int(a, 16) for a in fleet.addresses)
+                             if fleet.addresses is not None else None),
+        )
 
     def db_password(self) -> str | None:
         """The database password from ``store.password_file`` (None: libpq's environment)."""

@@ -47,6 +47,7 @@ class Ingestor:
         self._other: Counter[str] = Counter()  # outcomes other than samples
         self.frames = 0
         self.samples = 0
+        self._addresses: dict[int, str] = {}  # radio address -> its 16 hex digits
 
     def receive(self, source: int, raw: bytes, t_rx: float) -> Received:
         """One received payload (``t_rx``: its GPS receive time); the replies are the caller's."""
@@ -60,7 +61,8 @@ class Ingestor:
             layout = sample.layout
             self.writer.add(Sample(layout, sample.hostname, sample.topic, sample.gps_time,
                                    sample.rx_time, sample.seq,
-                                   layout.unpack_values(sample.payload)))
+                                   layout.unpack_values(sample.payload),
+                                   self._address_text(sample.source), sample.code))
             return result
         self._other[result.outcome] += 1
         if result.outcome in _EVENT_OF:
@@ -68,6 +70,14 @@ class Ingestor:
         else:
             self.writer.poll()
         return result
+
+    def _address_text(self, address: int) -> str:
+        text = self._addresses.get(address)
+        if text is None:
+            if len(self._addresses) >= self.session.max_sources:
+                self._addresses.clear()  # a cache: bounded like the session's source table
+            text = self._addresses[address] = format_address(address)
+        return text
 
     @property
     def outcomes(self) -> Counter[str]:

@@ -22,6 +22,7 @@ from uavmesh.ground.ingest import Ingestor
 from uavmesh.ground.store import Store
 from uavmesh.ground.writer import MAX_DELAY_S, MAX_ROWS, BatchWriter, Commit
 from uavmesh.link.endpoint import LinkEndpoint
+from uavmesh.link.limits import SessionLimits
 from uavmesh.link.receiver import ReceiverSession
 from uavmesh.link.signing import Signer
 
@@ -51,10 +52,11 @@ def make_ingestor(
     store: Store, typestore: Any, clock: Clock, *, signer: Signer | None = None,
     address: int | None = None, max_payload: int = 256, max_rows: int = MAX_ROWS,
     max_delay: float = MAX_DELAY_S, on_commit: Callable[[Commit], None] | None = None,
+    limits: SessionLimits | None = None,
 ) -> Ingestor:
     """A receiver session, endpoint and batch writer on ``store``, wired into one ingestor."""
     session = ReceiverSession(typestore, clock, max_payload=max_payload, signer=signer,
-                            address=address)
+                            address=address, limits=limits)
     writer = BatchWriter(store, max_rows=max_rows, max_delay=max_delay, on_commit=on_commit)
     return Ingestor(LinkEndpoint(session, signer=signer), writer)
 
@@ -73,9 +75,13 @@ def replay_frames(frames: Iterable[CapturedFrame], ingestor: Ingestor, clock: Ma
 def replay_capture(
     path: Path, store: Store, typestore: Any, *, signer: Signer | None = None,
     max_payload: int = 256, max_rows: int = MAX_ROWS, max_delay: float = MAX_DELAY_S,
-    on_commit: Callable[[Commit], None] | None = None,
+    on_commit: Callable[[Commit], None] | None = None, limits: SessionLimits | None = None,
 ) -> ReplayResult:
-    """Ingest the capture at ``path`` into ``store``; the last batch is committed on return."""
+    """Ingest the capture at ``path`` into ``store``; the last batch is committed on return.
+
+    ``limits`` bound the session as live (the age checks judge each frame against its
+    recorded receive time); the store's replay marks are not applied: a replay re-ingests.
+    """
     result = ReplayResult()
     clock = ManualClock(float("-inf"))
 
@@ -87,6 +93,7 @@ def replay_capture(
     ingestor = make_ingestor(
         store, typestore, clock, signer=signer, address=REPLAY_ADDRESS if signer else None,
         max_payload=max_payload, max_rows=max_rows, max_delay=max_delay, on_commit=committed,
+        limits=limits,
     )
     reader = CaptureReader(path)
     started = time.perf_counter()

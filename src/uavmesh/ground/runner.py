@@ -61,7 +61,7 @@ def run_replay(args: argparse.Namespace) -> int:
     signer, typestore = _signer(config), _typestore(args, config)
     with _open(config, args.db) as store:
         result = replay_capture(args.replay, store, typestore, signer=signer,
-                                max_payload=args.max_payload)
+                                max_payload=args.max_payload, limits=config.session_limits())
         print(f"replayed {result.frames} frames ({result.samples} samples,"
               f" {result.bad_lines} bad lines) into {store.url} in {result.seconds:.2f} s:"
               f" {result.frames_per_second:.0f} frames/s, {result.commits} commits")
@@ -95,7 +95,8 @@ def run_live(args: argparse.Namespace) -> int:
     with _open(config, args.db) as store, \
             closing(open_transport(config.radio.url)) as transport, \
             GroundStation(
-                transport, store, typestore, signer=signer, capture=capture, to_gps=unix_to_gps
+                transport, store, typestore, signer=signer, capture=capture, to_gps=unix_to_gps,
+                limits=config.session_limits(),
             ) as station, \
             _stop_on_signals() as stop:
         log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,

@@ -29,6 +29,9 @@ class EventKind:
 class Sample(NamedTuple):
     """One decoded sample on its way into the store: ``values`` in ``layout.fields`` order.
 
+    ``src`` is the radio source address (16 hex digits, :func:`~uavmesh.link.frames.
+    format_address`; empty when unknown) and ``code`` the sensor code it came under: the store
+    keeps the newest ``(t, seq)`` per (src, code) as the replay mark of a restarted station.
     A named tuple: the ingest path builds one per frame, so it must be cheap.
     """
 
@@ -39,6 +42,8 @@ class Sample(NamedTuple):
     t_rx: float
     seq: int
     values: tuple[Any, ...]
+    src: str = ""
+    code: int = 0
 
     @property
     def delay(self) -> float:
@@ -48,7 +53,11 @@ class Sample(NamedTuple):
 
 @dataclass(frozen=True, slots=True)
 class Row:
-    """One stored sample as read back: the fixed columns and ``fields`` by dotted name."""
+    """One stored sample as read back: the fixed columns and ``fields`` by dotted name.
+
+    ``src`` is the radio address the sample came from ("" for rows stored before it was kept);
+    it is not part of :meth:`as_dict` (the query and export formats).
+    """
 
     uav: str
     topic: str
@@ -58,6 +67,7 @@ class Row:
     delay: float
     seq: int
     fields: Mapping[str, Any]
+    src: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         """The flat form: :data:`ROW_KEYS` then one key per dotted field."""
@@ -74,7 +84,7 @@ class Row:
         layout = sample.layout
         return cls(
             sample.uav, sample.topic, layout.type, sample.t, sample.t_rx, sample.delay,
-            sample.seq, dict(zip(layout.fields, sample.values, strict=True)),
+            sample.seq, dict(zip(layout.fields, sample.values, strict=True)), sample.src,
         )
 
 

@@ -6,6 +6,11 @@ transport's receive callback only queues the payload; one ingest thread decodes,
 answers (acks, ``3``, ``1,<code>``) and sends due downlink frames, so the radio thread is
 never held up by the database.
 
+The session's tables are bounded (:class:`~uavmesh.link.SessionLimits`, from ``[link]`` and
+``[fleet]`` of ``ground.toml``); with signing on, data more than 10 minutes old or 5 s ahead of
+the station's clock (on GPS time: ``to_gps`` of its clock) is refused, and a restarted
+station restores the store's replay marks, so recorded frames replayed into it are refused.
+
 The planner sends through :meth:`GroundStation.send`, which runs the same spec/ack handshake
 towards the UAV as the UAV runs towards us; a message given before its topic is
 acknowledged is held (the newest per topic) and sent as soon as the ack arrives.
@@ -33,6 +38,7 @@ from uavmesh.ground.store import Store
 from uavmesh.ground.writer import MAX_DELAY_S, MAX_ROWS, BatchWriter, Commit
 from uavmesh.link.endpoint import LinkEndpoint
 from uavmesh.link.frames import format_address
+from uavmesh.link.limits import SessionLimits
 from uavmesh.link.receiver import ReceiverSession
 from uavmesh.link.sender import SenderSession
 from uavmesh.link.signing import Signer
@@ -45,6 +51,11 @@ QUEUE_SIZE = 100_000
 IDLE_WAIT_S = 0.25
 SNAPSHOT_INTERVAL_S = 0.2
 GROUND_HOSTNAME = "ground"
+MAX_AGE_S = 600.0
+"""With signing on, data older than this (GPS time against the station's clock) is refused."""
+MAX_AHEAD_S = 5.0
+"""With signing on, data this far ahead of the station's clock is refused."""
+DEFAULT_LIMITS = SessionLimits(max_age=MAX_AGE_S, max_ahead=MAX_AHEAD_S)
 
 _STOP = object()
 
@@ -65,13 +76,19 @@ class StationStatus:
     pending: int
     queued: int
     overflowed: int
+    unregistered: int = 0  # frames from sources without state (no accepted hostname)
+    evicted: int = 0  # sources, codes and names the bounded tables evicted or expired
+    ignored: int = 0  # rate-limited refusals and frames outside the fleet allow-list
 
     def line(self) -> str:
+        guard = (f"  unregistered {self.unregistered}  evicted {self.evicted}"
+                 f"  ignored {self.ignored}"
+                 if self.unregistered or self.evicted or self.ignored else "")
         return (f"uavs {self.uavs}  frames {self.frames}  rows {self.committed}"
                 f" (pending {self.pending})  drops {self.drops}  dups {self.duplicates}"
                 f"  bad {self.bad_frames}  unknown {self.unknown}  commits {self.commits}"
-                f"  queue {self.queued}" + (f"  OVERFLOW {self.overflowed}"
-                                             if self.overflowed else ""))
+                f"  queue {self.queued}{guard}" + (f"  OVERFLOW {self.overflowed}"
+                                                   if self.overflowed else ""))
 
 
 def _identity(t: float) -> float:
@@ -84,6 +101,7 @@ class GroundStation:
     ``clock`` is the clock of the transport's ``rx_time`` (by default the system clock, as for
     the radio layer's transports); ``to_gps`` converts its readings to GPS time (identity when
     the clocks already agree). The station neither opens nor closes ``transport`` and ``store``.
+    ``limits`` bounds the receiver session (default :data:`DEFAULT_LIMITS`).
     """
 
     def __init__(
@@ -93,6 +111,7 @@ class GroundStation:
         hostname: str = GROUND_HOSTNAME, max_rows: int = MAX_ROWS,
         max_delay: float = MAX_DELAY_S, queue_size: int = QUEUE_SIZE,
         on_commit: Callable[[Commit], None] | None = None,
+        limits: SessionLimits = DEFAULT_LIMITS,
     ) -> None:
         self.transport = transport
         self.store = store
@@ -104,7 +123,9 @@ class GroundStation:
         self.max_payload = transport.max_payload
         self.address = int(transport.address)
         session = ReceiverSession(typestore, self._clock, max_payload=self.max_payload,
-                                signer=signer, address=self.address)
+                                signer=signer, address=self.address, limits=limits)
+        if signer is not None:
+            self._restore_marks(session)
         self.endpoint = LinkEndpoint(session, signer=signer)
         self.session = session
         writer = BatchWriter(store, max_rows=max_rows, max_delay=max_delay, live=True,
@@ -120,6 +141,19 @@ class GroundStation:
         self.send_failures = 0
         self._snapshot = self._take_snapshot()
         self._snapshot_at = time.monotonic()
+
+    def _restore_marks(self, session: ReceiverSession) -> None:
+        """The store's replay marks (those young enough to matter) into ``session``."""
+        max_age = session.limits.max_age
+        since = None if max_age is None else self._to_gps(self._clock.now()) - max_age
+        marks = {}
+        for (src, code), mark in self.store.replay_marks(since).items():
+            try:
+                marks[(int(src, 16), code)] = mark
+            except ValueError:
+                log.warning("ignoring the replay mark of source %r: not a radio address", src)
+        session.restore_marks(marks)
+        log.info("restored %d replay marks from %s", len(marks), self.store.url)
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> GroundStation:
@@ -326,14 +360,22 @@ class GroundStation:
 
     def _take_snapshot(self) -> StationStatus:
         stats = self.session.stats()
+        strangers = self.session.stranger_stats()
+        guard = self.session.guard_stats()
         writer = self.ingestor.writer
-        codes = [c for s in stats.values() for c in s.codes.values()]
+        codes = [c for s in (*stats.values(), strangers) for c in s.codes.values()]
+        codes += [s.retired for s in (*stats.values(), strangers) if s.retired is not None]
+        every = [*stats.values(), strangers]
         return StationStatus(
             uavs=sum(1 for s in stats.values() if s.hostname is not None),
             frames=self.ingestor.frames, samples=sum(c.samples for c in codes),
             drops=sum(c.drops for c in codes), duplicates=sum(c.duplicates for c in codes),
-            bad_frames=sum(sum(s.bad.values()) for s in stats.values()),
-            unknown=sum(s.unknown_source + sum(s.unknown_code.values()) for s in stats.values()),
+            bad_frames=sum(sum(s.bad.values()) for s in every),
+            unknown=sum(s.unknown_source + sum(s.unknown_code.values()) for s in every),
             commits=writer.commits, committed=writer.committed_samples, pending=writer.pending,
             queued=self._queue.qsize(), overflowed=self.overflowed,
+            unregistered=strangers.frames,
+            evicted=(guard.evicted_sources + guard.expired_sources + guard.evicted_codes
+                     + guard.evicted_names),
+            ignored=guard.rate_limited + guard.not_allowed,
         )

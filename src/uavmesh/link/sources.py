@@ -164,10 +164,13 @@ class SourceState:
     def absorb(self, other: SourceState) -> None:
         """Take over an evicted source's counters (the strangers bucket does)."""
         self.frames += other.frames
-        self.bad.update(other.bad)
         self.unknown_source += other.unknown_source
-        self.unknown_code.update(other.unknown_code)
-        self.retired.add(other.totals())
+        if other.bad:  # most evicted sources sent a hostname only: keep eviction cheap
+            self.bad.update(other.bad)
+        if other.unknown_code:
+            self.unknown_code.update(other.unknown_code)
+        if other.codes or other.history or other.retired.frames:
+            self.retired.add(other.totals())
 
     def stats(self) -> SourceStats:
         old = self._unregistered_totals()

@@ -80,6 +80,7 @@ class PostgresStore(SqlStore):
             self._create_meta()
         elif not self._execute("SELECT to_regclass('layouts')")[0][0]:
             raise StoreMissingError(f"{self.url}: not a uavmesh store (no layouts table)")
+        self._upgrade()
         self._load_meta()
 
     def _execute(self, sql: str, params: Sequence[Any] = ()) -> list[tuple[Any, ...]]:

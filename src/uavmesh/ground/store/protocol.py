@@ -67,6 +67,11 @@ class Store(Protocol):
         """``{(uav, topic, kind): summed count}`` over all link events."""
         ...
 
+    def replay_marks(self, since: float | None = None) -> dict[tuple[str, int], tuple[float, int]]:
+        """``{(src, code): (t, seq)}``: the newest stored sample per radio source address and
+        sensor code, those with ``t >= since`` (a restarted station's replay memory)."""
+        ...
+
     def count(self) -> int:
         """Rows in the whole store."""
         ...

@@ -5,7 +5,10 @@
   (uav, topic, seq, t), so inserts are idempotent, and the index on (uav, topic, t);
 - ``layouts`` (the field list and column names of each data table), ``streams`` (which
   (uav, topic) lives in which table), ``latest`` (the newest row per (uav, topic), kept by
-  upsert) and ``link_events`` (duplicates, bad frames, unknown codes ... for ``link-stats``).
+  upsert) and ``link_events`` (duplicates, bad frames, unknown codes ... for ``link-stats``);
+- ``replay_marks`` (the newest ``(t, seq)`` per radio source and code, for a restarted
+  station) and ``schema_info`` (the schema version; older stores are upgraded on open, see
+  :mod:`.upgrade`).
 
 :meth:`SqlStore.write` commits one batch atomically: a crash loses at most the batch in
 flight, never a committed one, and never leaves the store unreadable.
@@ -26,6 +29,7 @@ from uavmesh.ground.errors import StoreError
 from uavmesh.ground.feed import Feed
 from uavmesh.ground.schema import LinkEvent, Row, Sample, StreamInfo
 from uavmesh.ground.store.tables import FIXED_COLUMNS, TableSpec, quote
+from uavmesh.ground.store.upgrade import upgrade
 from uavmesh.ground.store.url import StoreUrl
 
 log = logging.getLogger(__name__)
@@ -119,6 +123,10 @@ class SqlStore(ABC):
             for statement in statements:
                 self._execute(statement)
 
+    def _upgrade(self) -> None:
+        """Bring an older store to this schema version (:mod:`.upgrade`)."""
+        upgrade(self)
+
     def _load_meta(self) -> None:
         for table, type_name, digest, fields, codes, columns in self._execute(
             "SELECT table_name, type, digest, fields, codes, columns FROM layouts"
@@ -137,6 +145,7 @@ class SqlStore(ABC):
             f"uav {self.text_type} NOT NULL", f"topic {self.text_type} NOT NULL",
             f"t {self.float_type} NOT NULL", f"t_rx {self.float_type} NOT NULL",
             f"delay {self.float_type} NOT NULL", "seq INTEGER NOT NULL",
+            f"src {self.text_type} NOT NULL DEFAULT ''",
         ]
         columns += [f"{quote(c)} {self.column_types[code]}" for c, code in zip(
             spec.columns, spec.codes, strict=True)]
@@ -187,6 +196,7 @@ class SqlStore(ABC):
                 with self._transaction():
                     inserted = self._write_samples(samples, new_specs, new_streams)
                     self._upsert_latest(samples)
+                    self._upsert_marks(samples)
                     self._insert_events(events)
             except StoreError:
                 self._forget(new_specs)
@@ -214,7 +224,7 @@ class SqlStore(ABC):
             rows = groups.get(s.layout)
             if rows is None:
                 rows = groups[s.layout] = []
-            rows.append((s.uav, s.topic, s.t, s.t_rx, s.t_rx - s.t, s.seq, *s.values))
+            rows.append((s.uav, s.topic, s.t, s.t_rx, s.t_rx - s.t, s.seq, s.src, *s.values))
             keys.add((s.uav, s.topic, s.layout))
         inserted = 0
         for layout, rows in groups.items():
@@ -262,6 +272,32 @@ class SqlStore(ABC):
              json.dumps(dict(zip(s.layout.fields, s.values, strict=True))))
             for s in newest.values()
         ])
+
+    def _upsert_marks(self, samples: Sequence[Sample]) -> None:
+        newest: dict[tuple[str, int], tuple[float, int]] = {}
+        for s in samples:
+            if s.src:
+                key, mark = (s.src, s.code), (s.t, s.seq)
+                held = newest.get(key)
+                if held is None or mark > held:
+                    newest[key] = mark
+        if not newest:
+            return
+        p = self.placeholder
+        self._executemany(
+            f"INSERT INTO replay_marks (src, code, t, seq) VALUES ({p}, {p}, {p}, {p}) ON"
+            " CONFLICT (src, code) DO UPDATE SET t = excluded.t, seq = excluded.seq WHERE"
+            " excluded.t > replay_marks.t OR (excluded.t = replay_marks.t AND"
+            " excluded.seq > replay_marks.seq)",
+            [(src, code, t, seq) for (src, code), (t, seq) in newest.items()],
+        )
+
+    def replay_marks(self, since: float | None = None) -> dict[tuple[str, int], tuple[float, int]]:
+        """``{(src, code): (t, seq)}``: the newest stored sample per radio source and code
+        (those with ``t >= since``)."""
+        where, params = _where([("t >= ?", since)], self.placeholder)
+        rows = self._read(f"SELECT src, code, t, seq FROM replay_marks{where}", params)
+        return {(src, int(code)): (float(t), int(seq)) for src, code, t, seq in rows}
 
     def _insert_events(self, events: Sequence[LinkEvent]) -> None:
         if not events:
@@ -350,7 +386,7 @@ class SqlStore(ABC):
         if limit is not None:
             sql += f" LIMIT {int(limit)}"
         return [
-            Row(r[0], r[1], spec.type, r[2], r[3], r[4], r[5], spec.convert_out(r[6:]))
+            Row(r[0], r[1], spec.type, r[2], r[3], r[4], r[5], spec.convert_out(r[7:]), r[6])
             for r in self._read(sql, params)
         ]
 

@@ -75,6 +75,7 @@ class SqliteStore(SqlStore):
             "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'layouts'"
         ):
             raise StoreMissingError(f"{self.url}: not a uavmesh store (no layouts table)")
+        self._upgrade()
         self._load_meta()
 
     def _execute(self, sql: str, params: Sequence[Any] = ()) -> list[tuple[Any, ...]]:

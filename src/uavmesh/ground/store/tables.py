@@ -17,8 +17,9 @@ from typing import Any
 
 from uavmesh.codec import Layout
 
-FIXED_COLUMNS: tuple[str, ...] = ("uav", "topic", "t", "t_rx", "delay", "seq")
-"""Columns of every data table, before the message fields."""
+FIXED_COLUMNS: tuple[str, ...] = ("uav", "topic", "t", "t_rx", "delay", "seq", "src")
+"""Columns of every data table, before the message fields (``src``: the radio source
+address, added by schema version 2)."""
 
 MAX_IDENTIFIER = 63
 """PostgreSQL's identifier limit in bytes; SQLite has none, but both backends share names."""
