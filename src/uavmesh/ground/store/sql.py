@@ -34,6 +34,9 @@ from uavmesh.ground.store.url import StoreUrl
 
 log = logging.getLogger(__name__)
 
+STREAM_CACHE = 65_536
+"""Committed (uav, topic, table) streams remembered to skip their insert; past this the cache
+starts over (the insert is idempotent), so a flood of new hostnames cannot grow memory."""
 EVENT_COLUMNS = ("kind", "uav", "topic", "seq", "t", "t_rx", "detail", "count")
 LATEST_COLUMNS = ("uav", "topic", "type", "digest", "t", "t_rx", "delay", "seq", "fields")
 
@@ -205,6 +208,8 @@ class SqlStore(ABC):
                 self._forget(new_specs)
                 raise StoreError(f"{self.url}: write failed: {exc}") from exc
             self._specs.update(new_specs)
+            if len(self._streams) + len(new_streams) > STREAM_CACHE:
+                self._streams = set()
             self._streams |= new_streams
         self.feed.publish_samples(samples)
         return inserted
