@@ -15,6 +15,7 @@ import pytest
 from uavmesh.clock import ManualClock
 from uavmesh.codec import SIGNATURE_SIZE, Layout, compile_layout
 from uavmesh.ground.config import GroundConfig
+from uavmesh.ground.ingest import UNREGISTERED
 from uavmesh.ground.replay import make_ingestor
 from uavmesh.ground.station import GroundStation
 from uavmesh.ground.store import Store, open_store
@@ -63,6 +64,9 @@ def test_100k_spoofed_addresses_then_a_signed_uav_stores_every_sample(
         assert store.count() == 500
         assert {r.src for r in store.query(uav="uav1")} == {format_address(UAV)}
         assert ingestor.session.stranger_stats().bad == {"bad signature": 100_000}
+        # The junk is counted in the store, but not as 100 k rows (or 100 k "UAVs").
+        assert store.event_totals() == {(UNREGISTERED, "*", "bad_frame"): 100_000}
+        assert len(store.events()) <= 2
 
 
 class Radio:

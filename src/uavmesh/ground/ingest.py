@@ -4,6 +4,11 @@
 endpoint (receiver session plus downlink senders), queues the sample or link event for the
 batch writer and returns link's :class:`~uavmesh.link.receiver.Received`, whose
 ``replies`` the caller sends back (live) or discards (replay).
+
+Bad frames from sources without state (no accepted hostname: spoofed addresses, a wrong
+key) are stored as one event per second, with their count, under the UAV name
+:data:`UNREGISTERED`, so junk from many addresses cannot add a row (and a link-stats line)
+per frame.
 """
 
 from __future__ import annotations
@@ -20,6 +25,11 @@ from uavmesh.link.frames import BadFrame, DataFrame, SpecFrame, format_address
 from uavmesh.link.receiver import Outcome, Received, ReceiverSession
 
 log = logging.getLogger(__name__)
+
+UNREGISTERED = "(unregistered)"
+"""The ``uav`` of the events that count bad frames from sources without state (no hostname
+can take this name)."""
+STRANGER_EVENT_INTERVAL_S = 1.0
 
 _EVENT_OF: dict[Outcome, str] = {
     Outcome.DUPLICATE: EventKind.DUPLICATE,
@@ -48,12 +58,17 @@ class Ingestor:
         self.frames = 0
         self.samples = 0
         self._addresses: dict[int, str] = {}  # radio address -> its 16 hex digits
+        self._strangers_pending = 0  # bad frames from sources without state, not yet an event
+        self._strangers_at = float("-inf")  # receive time of the last such event
+        self._stranger_events = 0
+        self._last_rx = float("-inf")
 
     def receive(self, source: int, raw: bytes, t_rx: float) -> Received:
         """One received payload (``t_rx``: its GPS receive time); the replies are the caller's."""
         if self.capture is not None:
             self.capture.write(t_rx, source, raw)
         self.frames += 1
+        self._last_rx = t_rx
         result = self.endpoint.receive(source, raw, t_rx)
         sample = result.sample
         if sample is not None:  # the hot path: keep it lean
@@ -65,11 +80,29 @@ class Ingestor:
                                    self._address_text(sample.source), sample.code))
             return result
         self._other[result.outcome] += 1
-        if result.outcome in _EVENT_OF:
+        if result.outcome is Outcome.BAD and self.session.hostname(source) is None:
+            self._stranger_bad(t_rx)
+        elif result.outcome in _EVENT_OF:
             self.writer.add_event(self._event(source, raw, t_rx, result))
         else:
             self.writer.poll()
         return result
+
+    def _stranger_bad(self, t_rx: float) -> None:
+        self._strangers_pending += 1
+        if not t_rx - self._strangers_at < STRANGER_EVENT_INTERVAL_S:
+            self._flush_strangers(t_rx)
+        else:
+            self.writer.poll()
+
+    def _flush_strangers(self, t_rx: float) -> None:
+        if self._strangers_pending:
+            self._stranger_events += 1  # the event's seq: distinct, and the same on a replay
+            self.writer.add_event(LinkEvent(
+                EventKind.BAD_FRAME, t_rx, UNREGISTERED, seq=self._stranger_events,
+                detail="from sources without an accepted hostname",
+                count=self._strangers_pending))
+        self._strangers_pending, self._strangers_at = 0, t_rx
 
     def _address_text(self, address: int) -> str:
         text = self._addresses.get(address)
@@ -111,6 +144,7 @@ class Ingestor:
     def close(self) -> None:
         """Commit what is pending and close the capture."""
         try:
+            self._flush_strangers(self._last_rx)
             self.writer.close()
         finally:
             if self.capture is not None:
