@@ -44,10 +44,9 @@ class SimUav:
 
     def _on_receive(self, source: int, payload: bytes, rx_time: float) -> None:
         with self._lock:
-            result = self.endpoint.receive(source, payload, rx_time)
-            if result.sample is not None:
-                self.received.append(result.sample)
-        for reply in result.replies:
+            results = self.endpoint.receive_payload(source, payload, rx_time)
+            self.received.extend(r.sample for r in results if r.sample is not None)
+        for reply in (reply for r in results for reply in r.replies):
             self.transport.send(source, reply)
 
     def pump(self) -> None:

@@ -55,11 +55,10 @@ class GroundReceiver:
 
     def _on_receive(self, source: int, payload: bytes, rx_time: float) -> None:
         with self._cond:
-            received = self.endpoint.receive(source, payload, rx_time)
-            if received.sample is not None:
-                self.samples.append(received.sample)
+            results = self.endpoint.receive_payload(source, payload, rx_time)
+            self.samples.extend(r.sample for r in results if r.sample is not None)
             self._cond.notify_all()
-        for reply in received.replies:
+        for reply in (reply for r in results for reply in r.replies):
             with contextlib.suppress(Exception):
                 self.transport.send_async(source, reply)
 

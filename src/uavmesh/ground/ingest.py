@@ -1,9 +1,10 @@
 """The ingest pipeline shared by the live station and replay: frame -> session -> store.
 
-:meth:`Ingestor.receive` records the frame in the capture (if any), runs it through the link
-endpoint (receiver session plus downlink senders), queues the sample or link event for the
-batch writer and returns link's :class:`~uavmesh.link.receiver.Received`, whose
-``replies`` the caller sends back (live) or discards (replay).
+:meth:`Ingestor.receive` records the payload in the capture (if any), runs it through the link
+endpoint (receiver session plus downlink senders), queues each sample or link event for the
+batch writer and returns link's :class:`~uavmesh.link.receiver.Received`, one per frame (a
+packed payload holds several data frames), whose ``replies`` the caller sends back (live) or
+discards (replay).
 """
 
 from __future__ import annotations
@@ -48,12 +49,17 @@ class Ingestor:
         self.frames = 0
         self.samples = 0
 
-    def receive(self, source: int, raw: bytes, t_rx: float) -> Received:
+    def receive(self, source: int, raw: bytes, t_rx: float) -> list[Received]:
         """One received payload (``t_rx``: its GPS receive time); the replies are the caller's."""
         if self.capture is not None:
             self.capture.write(t_rx, source, raw)
         self.frames += 1
-        result = self.endpoint.receive(source, raw, t_rx)
+        results = self.endpoint.receive_payload(source, raw, t_rx)
+        for result in results:
+            self._ingest(source, raw, t_rx, result)
+        return results
+
+    def _ingest(self, source: int, raw: bytes, t_rx: float, result: Received) -> None:
         sample = result.sample
         if sample is not None:  # the hot path: keep it lean
             self.samples += 1
@@ -61,13 +67,12 @@ class Ingestor:
             self.writer.add(Sample(layout, sample.hostname, sample.topic, sample.gps_time,
                                    sample.rx_time, sample.seq,
                                    layout.unpack_values(sample.payload)))
-            return result
+            return
         self._other[result.outcome] += 1
         if result.outcome in _EVENT_OF:
             self.writer.add_event(self._event(source, raw, t_rx, result))
         else:
             self.writer.poll()
-        return result
 
     @property
     def outcomes(self) -> Counter[str]:

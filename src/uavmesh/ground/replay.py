@@ -65,9 +65,9 @@ def replay_frames(frames: Iterable[CapturedFrame], ingestor: Ingestor, clock: Ma
     for item in frames:
         if item.t > clock.now():
             clock.set(item.t)
-        outcome = ingestor.receive(item.src, item.frame, item.t)
+        results = ingestor.receive(item.src, item.frame, item.t)
         result.frames += 1
-        result.samples += outcome.sample is not None
+        result.samples += sum(r.sample is not None for r in results)
 
 
 def replay_capture(

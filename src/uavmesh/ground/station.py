@@ -198,9 +198,9 @@ class GroundStation:
         return max(0.0, min(waits))
 
     def _ingest(self, source: int, raw: bytes, rx_time: float) -> None:
-        result = self.ingestor.receive(source, raw, self._to_gps(rx_time))
-        for reply in result.replies:
-            self._transmit(source, reply)
+        for result in self.ingestor.receive(source, raw, self._to_gps(rx_time)):
+            for reply in result.replies:
+                self._transmit(source, reply)
 
     def _transmit(self, dest: int, frame: bytes) -> None:
         try:

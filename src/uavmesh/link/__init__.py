@@ -2,6 +2,8 @@
 
 - :mod:`~uavmesh.link.frames`: the six frames, byte-exact ``encode`` / never-raising ``decode``.
 - :mod:`~uavmesh.link.signing`: the optional 8-byte HMAC trailer and key loading.
+- :mod:`~uavmesh.link.packing`: several data frames in one payload (:class:`Packer`,
+  :func:`split_packed`), one signature over them.
 - :class:`SenderSession`: the sender role (hostname, specs with back-off, data after ack).
 - :class:`ReceiverSession`: the receiver role (registrations, acks, counters, samples).
 - :class:`LinkEndpoint`: one node running both roles (uplink and downlink).
@@ -25,6 +27,14 @@ from uavmesh.link.frames import (
     describe,
     encode,
 )
+from uavmesh.link.packing import (
+    DEFAULT_PACK_BUDGET_S,
+    Batch,
+    Packer,
+    Unpacker,
+    UnpackStats,
+    split_packed,
+)
 from uavmesh.link.receiver import (
     CodeStats,
     Outcome,
@@ -38,9 +48,11 @@ from uavmesh.link.sender import Backoff, SenderSession, SenderStats, SensorState
 from uavmesh.link.signing import Signer, generate_key, load_key, load_signer
 
 __all__ = [
+    "DEFAULT_PACK_BUDGET_S",
     "AckFrame",
     "Backoff",
     "BadFrame",
+    "Batch",
     "CodeStats",
     "DataFrame",
     "Frame",
@@ -49,6 +61,7 @@ __all__ = [
     "LinkEndpoint",
     "LinkError",
     "Outcome",
+    "Packer",
     "Reason",
     "Received",
     "ReceiverSession",
@@ -64,10 +77,13 @@ __all__ = [
     "SpecFrame",
     "UnknownHostnameFrame",
     "UnknownSensorFrame",
+    "UnpackStats",
+    "Unpacker",
     "decode",
     "describe",
     "encode",
     "generate_key",
     "load_key",
     "load_signer",
+    "split_packed",
 ]

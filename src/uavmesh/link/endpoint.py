@@ -66,6 +66,16 @@ class LinkEndpoint:
         """
         return self.handle(source, decode(raw, source=source, signer=self.signer), rx_time)
 
+    def receive_payload(
+        self, source: int, raw: bytes, rx_time: float | None = None
+    ) -> list[Received]:
+        """:meth:`receive` for a radio payload that may pack several data frames
+        (:mod:`uavmesh.link.packing`): one :class:`Received` per frame."""
+        frame = decode(raw, source=source, signer=self.signer)
+        if self.receiver is None or isinstance(frame, SENDER_FRAMES):
+            return [self.handle(source, frame, rx_time)]
+        return self.receiver.handle_payload(source, frame, rx_time)
+
     def handle(
         self, source: int, frame: Frame | BadFrame, rx_time: float | None = None
     ) -> Received:

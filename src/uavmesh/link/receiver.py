@@ -45,6 +45,7 @@ from uavmesh.link.frames import (
     encode,
     format_address,
 )
+from uavmesh.link.packing import Unpacker
 from uavmesh.link.signing import Signer
 from uavmesh.link.tracker import SeqTracker, Verdict
 
@@ -146,7 +147,7 @@ class CodeStats:
 class SourceStats:
     address: int
     hostname: str | None
-    frames: int  # every payload received from this address
+    frames: int  # every frame received from this address (each one of a packed payload)
     bad: Mapping[str, int]  # every bad frame from this address, by reason
     unknown_source: int  # frames answered (or answerable) with '3'
     unknown_code: Mapping[int, int]  # data frames for unregistered codes, by code
@@ -215,6 +216,7 @@ class ReceiverSession:
         self._layouts: dict[str, Layout | str] = {}
         self._last_reply: dict[tuple[int, int], float] = {}
         self._refusals_logged: set[tuple[int, int, str, bytes]] = set()
+        self.unpacker = Unpacker()
 
     @property
     def trailer(self) -> int:
@@ -246,8 +248,30 @@ class ReceiverSession:
     # -- receiving -----------------------------------------------------------------------
 
     def receive(self, source: int, raw: bytes, rx_time: float | None = None) -> Received:
-        """Decode (and verify) one payload from ``source`` and act on it."""
+        """Decode (and verify) one frame from ``source`` and act on it (a packed payload is
+        one bad frame here: radio payloads go to :meth:`receive_payload`)."""
         return self.handle(source, decode(raw, source=source, signer=self.signer), rx_time)
+
+    def receive_payload(
+        self, source: int, raw: bytes, rx_time: float | None = None
+    ) -> list[Received]:
+        """Decode (and verify) one radio payload from ``source``, a lone frame or several
+        packed data frames (:mod:`uavmesh.link.packing`); one :class:`Received` per frame."""
+        frame = decode(raw, source=source, signer=self.signer)
+        return self.handle_payload(source, frame, rx_time)
+
+    def handle_payload(
+        self, source: int, frame: Frame | BadFrame, rx_time: float | None = None
+    ) -> list[Received]:
+        """:meth:`handle` for every frame packed in a decoded payload."""
+        sizes = self.registrations(source)
+
+        def payload_size(code: int) -> int | None:
+            reg = sizes.get(code)
+            return None if reg is None else reg.layout.size
+
+        parts = self.unpacker.split(source, frame, payload_size)
+        return [self.handle(source, part, rx_time) for part in parts]
 
     def handle(
         self, source: int, frame: Frame | BadFrame, rx_time: float | None = None

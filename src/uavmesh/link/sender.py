@@ -305,6 +305,12 @@ class SenderSession:
 
     def data(self, code: int, gps_time: float, payload: bytes) -> bytes | None:
         """The data frame for one sample, or ``None`` while ``code`` is not acknowledged."""
+        frame = self.data_frame(code, gps_time, payload)
+        return None if frame is None else self.seal(frame)
+
+    def data_frame(self, code: int, gps_time: float, payload: bytes) -> bytes | None:
+        """:meth:`data` unsigned, for packing (:mod:`uavmesh.link.packing`): several of these
+        back to back, then :meth:`seal` once, make one payload."""
         sensor = self._sensor(code)
         if len(payload) != sensor.layout.size:
             raise SessionError(
@@ -316,7 +322,15 @@ class SenderSession:
         frame = DataFrame(code, sensor.seq, gps_time, payload)
         sensor.seq = (sensor.seq + 1) % 256
         sensor.sent += 1
-        return self._wire(frame)
+        return frame.encode()
+
+    def seal(self, frames: bytes) -> bytes:
+        """What goes on the air for ``frames`` (one or more encoded data frames): with
+        signing, one trailer over all of them."""
+        if self.signer is None:
+            return frames
+        assert self.address is not None  # checked at construction
+        return self.signer.sign(self.address, frames)
 
     def pack(self, code: int, gps_time: float, msg: Any) -> bytes | None:
         """:meth:`data` for a message object (packed with the sensor's layout)."""

@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from uavmesh.link.packing import DEFAULT_PACK_BUDGET_S
 from uavmesh.radio.config import RadioConfig
 from uavmesh.uav.errors import UavConfigError
 from uavmesh.uav.names import NAME_RE
@@ -66,6 +67,9 @@ class TransmitConfig(_Strict):
     rate_hz: float | None = Field(default=None, gt=0)
     spec_retry_s: float = Field(default=1.0, gt=0)
     spec_retry_max_s: float = Field(default=30.0, gt=0)
+    pack_budget_s: float = Field(default=DEFAULT_PACK_BUDGET_S, ge=0, le=10)
+    """How long a sample may wait to share a radio payload with later ones (packed frames,
+    DESIGN §2); 0 sends one frame per payload, for a ground station older than packing."""
 
 
 class TopicConfig(_Strict):

@@ -6,8 +6,10 @@ registers it with the link's :class:`~uavmesh.link.sender.SenderSession`, which 
 handshake (hostname, specs with back-off, data only after the ack, per-code seq, signing).
 Samples are packed at once into bounded per-topic queues (drop-oldest, optional rate limit),
 so a dead radio never blocks a sensor or grows memory; one sender thread drains the queues
-round-robin, converting each sample's system time to GPS time as it goes, and sends through
-the :class:`~uavmesh.radio.Transport`.
+round-robin, converting each sample's system time to GPS time as it goes, packs the frames into
+payloads (:class:`~uavmesh.link.packing.Packer`: within ``[transmit] pack_budget_s`` and the
+payload size, one signature per payload) and sends them through the
+:class:`~uavmesh.radio.Transport`.
 
 Downlink: frames from the ground that are not answers to our handshake (its hostname, specs,
 data) go to a :class:`~uavmesh.link.receiver.ReceiverSession`; decoded samples (plans,
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 from uavmesh.clock import Clock, MonotonicClock, SystemClock
 from uavmesh.codec import Layout, PackError, compile_layout
 from uavmesh.link.endpoint import LinkEndpoint
+from uavmesh.link.packing import Batch, Packer
 from uavmesh.link.receiver import Outcome, ReceiverSession, Sample
 from uavmesh.link.sender import Backoff, SenderSession
 from uavmesh.link.signing import Signer
@@ -37,6 +40,7 @@ from uavmesh.uav.errors import CodeTableError, NoGpsFixError
 from uavmesh.uav.gpstime import GpsTime
 from uavmesh.uav.messages import header_stamp
 from uavmesh.uav.queues import QueueStats, TopicQueue
+from uavmesh.uav.transmit_stats import ChannelStats, TransmitterStats
 
 log = logging.getLogger(__name__)
 
@@ -62,42 +66,6 @@ class Channel:
     layout: Layout
     code: int
     queue: TopicQueue[_Queued]
-
-
-@dataclass(frozen=True)
-class ChannelStats:
-    topic: str
-    type_name: str
-    code: int
-    acked: bool
-    queue: QueueStats
-    sent: int
-    pack_errors: int
-
-
-@dataclass(frozen=True)
-class TransmitterStats:
-    """Counters of a :class:`Transmitter`."""
-
-    channels: dict[str, ChannelStats]
-    local_topics: dict[str, str]
-    frames_sent: int
-    send_failures: dict[str, int]
-    radio_unavailable: int
-    downlink_samples: int
-    downlink_refused: int
-    hostname_sends: int
-    spec_sends: int
-    ignored: int = 0
-    """Frames from addresses other than the ground station."""
-
-    @property
-    def data_sent(self) -> int:
-        return sum(c.sent for c in self.channels.values())
-
-    @property
-    def dropped(self) -> int:
-        return sum(c.queue.dropped for c in self.channels.values())
 
 
 class Transmitter:
@@ -158,6 +126,11 @@ class Transmitter:
         self.endpoint = LinkEndpoint(self.downlink, signer=signer)
         self.endpoint.add_sender(self.ground, self.session)
         self._ignored = 0
+        self._packer: Packer[str] = Packer(
+            self.max_payload - self.session.trailer, self.config.pack_budget_s, self.session.seal
+        )
+        self._flushing = False  # while draining: send the open payload without waiting
+        self._data_payloads = 0
         self._lock = threading.RLock()
         self._wake = threading.Condition(self._lock)
         self._channels: dict[str, Channel] = {}
@@ -213,6 +186,8 @@ class Transmitter:
     def _drain(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
         with self._wake:
+            self._flushing = True
+            self._wake.notify_all()
             while self._running and time.monotonic() < deadline and self._sendable():
                 self._wake.wait(0.02)
 
@@ -220,7 +195,9 @@ class Transmitter:
         """Whether some acknowledged topic has samples queued and the radio is up."""
         if self._radio_down_until:
             return False
-        return any(len(c.queue) and self.session.acked(c.code) for c in self._channels.values())
+        return bool(len(self._packer)) or any(
+            len(c.queue) and self.session.acked(c.code) for c in self._channels.values()
+        )
 
     # -- discovery ---------------------------------------------------------------------------
 
@@ -327,6 +304,10 @@ class Transmitter:
             due = self.session.next_due()
             if due is not None:
                 wait = min(wait, max(0.0, due - self._link_clock.now()))
+            packed_due = self._packer.due()
+            if packed_due is not None:  # clock seconds to wall seconds (a scaled clock)
+                rate = getattr(self.clock, "rate", 1.0)
+                wait = min(wait, max(0.0, packed_due - self.clock.now()) / rate)
             if self._radio_down_until:
                 wait = max(wait, self._radio_down_until - time.monotonic())
             self._wake.wait(max(0.001, wait))
@@ -341,13 +322,23 @@ class Transmitter:
         for frame in frames:
             sent = self._send(frame) or sent
         data = self._next_data()
-        if data is not None:
-            sent = self._send(data[1], data[0]) or sent
-            return True
-        return sent
+        with self._lock:
+            if data is not None:
+                batches = self._packer.add(data[1], data[0], data[2], self.clock.now())
+            else:
+                batch = self._packer.take(self.clock.now(), force=self._flushing)
+                batches = [] if batch is None else [batch]
+        for batch in batches:
+            sent = self._send_batch(batch) or sent
+        return sent or data is not None
 
-    def _next_data(self) -> tuple[str, bytes] | None:
-        """The next data frame, round-robin over acknowledged topics with queued samples."""
+    def _send_batch(self, batch: Batch[str]) -> bool:
+        self._data_payloads += 1
+        return self._send(batch.payload, batch.tags)
+
+    def _next_data(self) -> tuple[str, bytes, float] | None:
+        """The next data frame (unsigned, with its topic and sample time), round-robin over
+        acknowledged topics with queued samples."""
         with self._lock:
             count = len(self._order)
             for offset in range(count):
@@ -364,12 +355,12 @@ class Transmitter:
                 gps_time = self._gps_time(item.system_time)
                 if gps_time is None:
                     return None
-                frame = self.session.data(channel.code, gps_time, item.payload)
+                frame = self.session.data_frame(channel.code, gps_time, item.payload)
                 if frame is not None:
-                    return topic, frame
+                    return topic, frame, item.system_time
             return None
 
-    def _send(self, frame: bytes, topic: str | None = None) -> bool:
+    def _send(self, frame: bytes, topics: tuple[str, ...] = ()) -> bool:
         try:
             status = self.transport.send(self.ground, frame, timeout=self.send_timeout)
         except RadioUnavailableError:
@@ -388,8 +379,7 @@ class Transmitter:
             self._failures[status.name] += 1
             log.debug("%s: delivery status %s", self.hostname, status.name)
             return False
-        if topic is not None:
-            self._sent[topic] += 1
+        self._sent.update(topics)
         return True
 
     def _radio_failed(self, why: str) -> None:
@@ -417,14 +407,15 @@ class Transmitter:
             )
             return
         with self._wake:
-            received = self.endpoint.receive(source, payload)
+            results = self.endpoint.receive_payload(source, payload)
             self._wake.notify_all()
-        if received.outcome is Outcome.REFUSED:
-            self._downlink_refused += 1
-        if received.sample is not None:
-            self._publish_downlink(received.sample)
-        for reply in received.replies:
-            self._reply(source, reply)
+        for received in results:
+            if received.outcome is Outcome.REFUSED:
+                self._downlink_refused += 1
+            if received.sample is not None:
+                self._publish_downlink(received.sample)
+            for reply in received.replies:
+                self._reply(source, reply)
 
     def _publish_downlink(self, sample: Sample) -> None:
         msg = sample.message()
@@ -460,8 +451,9 @@ class Transmitter:
         waited for the radio at ``now``; 0 when nothing waits."""
         with self._lock:
             channels = [c for c in self._channels.values() if self.session.acked(c.code)]
+            packed = self._packer.oldest
         ages = [now - item.system_time for c in channels if (item := c.queue.peek()) is not None]
-        return max(ages, default=0.0)
+        return max([*ages, *([] if packed is None else [now - packed])], default=0.0)
 
     @property
     def all_acked(self) -> bool:
@@ -494,4 +486,5 @@ class Transmitter:
                 hostname_sends=session.hostname_sends,
                 spec_sends=session.spec_sends,
                 ignored=self._ignored,
+                data_payloads=self._data_payloads,
             )
