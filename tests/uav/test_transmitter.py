@@ -285,3 +285,24 @@ def test_signed_link(tmp_path: Path, net: LoopbackNetwork, typestore: Typestore)
     finally:
         node.stop()
         receiver.close()
+
+
+@pytest.mark.parametrize(("budget", "packs"), [(1.0, True), (0.0, False)])
+def test_samples_share_payloads_within_the_pack_budget(
+    tmp_path: Path, net: LoopbackNetwork, ground: GroundReceiver, typestore: Typestore,
+    budget: float, packs: bool,
+) -> None:
+    node = sim_node(tmp_path, net.join(name="plane1"), typestore,
+                    transmit={"pack_budget_s": budget})
+    node.start()
+    try:
+        assert ground.wait_for(
+            lambda: all(len(ground.samples_of("plane1", t)) >= 4 for t in UPLINK_TOPICS)
+        )
+    finally:
+        node.stop()
+    assert node.transmitter is not None
+    stats = node.transmitter.stats()
+    assert stats.data_sent == len(ground.samples) >= 16  # every sample, none lost in a payload
+    assert (stats.data_payloads < stats.data_sent) is packs
+    assert stats.data_payloads <= stats.data_sent

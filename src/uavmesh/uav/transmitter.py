@@ -130,6 +130,7 @@ class Transmitter:
             self.max_payload - self.session.trailer, self.config.pack_budget_s, self.session.seal
         )
         self._flushing = False  # while draining: send the open payload without waiting
+        self._opened_wall = 0.0  # time.monotonic() when the open payload got its first frame
         self._data_payloads = 0
         self._lock = threading.RLock()
         self._wake = threading.Condition(self._lock)
@@ -304,10 +305,8 @@ class Transmitter:
             due = self.session.next_due()
             if due is not None:
                 wait = min(wait, max(0.0, due - self._link_clock.now()))
-            packed_due = self._packer.due()
-            if packed_due is not None:  # clock seconds to wall seconds (a scaled clock)
-                rate = getattr(self.clock, "rate", 1.0)
-                wait = min(wait, max(0.0, packed_due - self.clock.now()) / rate)
+            if len(self._packer):
+                wait = min(wait, max(0.0, self._packed_wait()))
             if self._radio_down_until:
                 wait = max(wait, self._radio_down_until - time.monotonic())
             self._wake.wait(max(0.001, wait))
@@ -324,13 +323,27 @@ class Transmitter:
         data = self._next_data()
         with self._lock:
             if data is not None:
+                was_open = len(self._packer)
                 batches = self._packer.add(data[1], data[0], data[2], self.clock.now())
+                if len(self._packer) and (batches or not was_open):
+                    self._opened_wall = time.monotonic()
             else:
-                batch = self._packer.take(self.clock.now(), force=self._flushing)
+                force = self._flushing or self._packed_wait() <= 0
+                batch = self._packer.take(self.clock.now(), force=force)
                 batches = [] if batch is None else [batch]
         for batch in batches:
             sent = self._send_batch(batch) or sent
         return sent or data is not None
+
+    def _packed_wait(self) -> float:
+        """Wall seconds until the open payload is due: one budget on the node's clock (a
+        scaled clock's rate converts it) or in real time, whichever comes first (a stopped
+        manual clock must not hold samples)."""
+        wall = self._opened_wall + self._packer.budget - time.monotonic()
+        due = self._packer.due()
+        if due is None:
+            return wall
+        return min(wall, (due - self.clock.now()) / getattr(self.clock, "rate", 1.0))
 
     def _send_batch(self, batch: Batch[str]) -> bool:
         self._data_payloads += 1
