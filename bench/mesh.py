@@ -1,8 +1,13 @@
-"""Mesh emulator benchmark: sustained messages/s, loss and CPU with 2, 10 and 50 nodes.
+"""Mesh emulator benchmark: sustained messages/s, loss, air time and CPU with 2, 10 and 50 nodes,
+frames one per radio payload (unpacked) against packed payloads, in the same run.
 
 Every node is a virtual XBee module driven by Digi's digi-xbee library, as on real hardware:
-UAV modules (in one worker process) send unicasts at ``--rate`` messages/s each to the ground
-module (in another worker process); the emulator runs in this process. Per node count:
+UAV modules (in one worker process) send ``--rate`` samples/s each to the ground module (in
+another worker process); the emulator runs in this process. A sample is a 40-byte data frame
+(10-byte header + 30 bytes of fields). Unpacked, each frame is one unicast; packed, each UAV
+puts its frames back to back with :class:`~uavmesh.link.Packer` (``--budgets`` latency
+budgets, seconds) and the ground splits them with :func:`~uavmesh.link.split_packed`.
+Per node count, unpacked (names without a packing tag):
 
 * ``delivered_rate`` — unique messages/s the ground application received, against the same
   traffic over :class:`~uavmesh.radio.LoopbackTransport` (baseline, measured in this run);
@@ -13,9 +18,20 @@ module (in another worker process); the emulator runs in this process. Per node 
 * ``model_loss`` — the link model's losses, against its analytic expectation for the
   routes in use (checks the calibration at this geometry);
 * ``emulator_cpu`` / ``client_cpu`` — CPU seconds per second of the emulator thread and of
-  the digi-xbee worker processes, against the CPU of the loopback run.
+  the digi-xbee worker processes, against the CPU of the loopback run;
+* ``non_range_loss`` — sample loss beyond the analytic range/fade loss of the link model
+  (full radio queues — congestion —, host or client drops), against the aim of 1 %;
+* ``airtime_per_sample`` — modelled seconds on air per delivered sample: every byte the
+  radios transmitted (``ATBC``: data, retries, relays, network ACKs, PHY/MAC headers) plus
+  the MAC ACKs, at the RF data rate.
 
-Prints one JSON object per line. ``--quick`` finishes in under 20 s.
+Packed, per budget (``mesh.n50.packed100ms.*``), against the unpacked run: ``delivered_rate``,
+``airtime_per_sample`` (aim: <= 0.5x), ``non_range_loss``, ``samples_per_payload``,
+``delay_p50`` / ``delay_p95`` (sample taken -> split at the ground application) and
+``unexplained_loss``.
+
+Prints one JSON object per line. ``--quick`` finishes in under 20 s for ``--nodes 2,10``
+(``--quick`` at 50 nodes takes about a minute: three runs of 2.5 s plus start-up).
 """
 
 from __future__ import annotations
@@ -33,10 +49,14 @@ from concurrent.futures import ThreadPoolExecutor
 from multiprocessing.connection import Connection
 from typing import Any
 
+from uavmesh.link import DataFrame, Packer, decode, split_packed
 from uavmesh.radio import LoopbackNetwork
 from uavmesh.radio.emulator import EmulatorConfig, MeshEmulator
 
 PAYLOAD = 40  # bytes: a data frame of a small sensor (10-byte header + 30 bytes of fields)
+CODE = 4
+FIELDS = PAYLOAD - 10
+MAX_PAYLOAD = 256  # the emulated modules' NP
 
 
 def emit(name: str, value: float, unit: str, baseline: str, baseline_value: float) -> None:
@@ -56,8 +76,15 @@ def emit(name: str, value: float, unit: str, baseline: str, baseline_value: floa
     )
 
 
-def payload(uav: int, seq: int) -> bytes:
-    return uav.to_bytes(2, "big") + seq.to_bytes(4, "big") + bytes(PAYLOAD - 6)
+def sample_frame(uav: int, seq: int, taken: float) -> bytes:
+    """The data frame of one sample: its fields name the UAV and a 32-bit sequence; its GPS
+    time is the ``time.monotonic()`` at which it was taken (one clock for both workers)."""
+    fields = uav.to_bytes(2, "big") + seq.to_bytes(4, "big") + bytes(FIELDS - 6)
+    return DataFrame(CODE, seq % 256, taken, fields).encode()
+
+
+def frame_size(code: int) -> int | None:
+    return FIELDS if code == CODE else None
 
 
 # -- worker processes (digi-xbee) ---------------------------------------------------------------
@@ -68,14 +95,26 @@ def ground_worker(port: str, conn: Connection) -> None:
     device.open()
     lock = threading.Lock()
     seen: set[tuple[int, int]] = set()
+    payloads: set[tuple[int, int]] = set()
+    delays: list[float] = []
     frames = 0
 
     def on_data(message: Any) -> None:
         nonlocal frames
         data = bytes(message.data)
+        now = time.monotonic()
+        first = decode(data)
+        parts = split_packed(first, frame_size) if isinstance(first, DataFrame) else []
+        keys = [(int.from_bytes(p.payload[:2], "big"), int.from_bytes(p.payload[2:6], "big"))
+                for p in parts if isinstance(p, DataFrame) and len(p.payload) == FIELDS]
         with lock:
             frames += 1
-            seen.add((int.from_bytes(data[:2], "big"), int.from_bytes(data[2:6], "big")))
+            payloads.update(keys[:1])
+            for key, part in zip(keys, parts, strict=False):
+                if key not in seen:
+                    seen.add(key)
+                    assert isinstance(part, DataFrame)
+                    delays.append(now - part.gps_time)
 
     device.add_data_received_callback(on_data)
     conn.send("ready")
@@ -90,12 +129,19 @@ def ground_worker(port: str, conn: Connection) -> None:
         time.sleep(0.01)
     cpu = time.process_time() - cpu0
     with lock:
-        conn.send({"unique": len(seen), "frames": frames, "cpu": cpu})
+        delays.sort()
+        conn.send({"unique": len(seen), "payloads": len(payloads), "frames": frames, "cpu": cpu,
+                   "delay_p50": percentile(delays, 0.5), "delay_p95": percentile(delays, 0.95)})
     device.close()
 
 
+def percentile(ordered: list[float], q: float) -> float:
+    return ordered[min(len(ordered) - 1, int(len(ordered) * q))] if ordered else math.nan
+
+
 def uav_worker(
-    ports: list[str], ground: bytes, rate: float, duration: float, conn: Connection
+    ports: list[str], ground: bytes, rate: float, duration: float, budget: float,
+    conn: Connection,
 ) -> None:
     from digi.xbee.devices import DigiMeshDevice
     from digi.xbee.models.address import XBee16BitAddress, XBee64BitAddress
@@ -134,36 +180,52 @@ def uav_worker(
     n = len(devices)
     total_rate = n * rate
     seqs = [0] * n
+    packers: list[Packer[int]] = [Packer(MAX_PAYLOAD, budget) for _ in devices]
     sent = 0
-    start = time.monotonic()
-    while True:
-        target = start + sent / total_rate
-        now = time.monotonic()
-        if target - start >= duration:
-            break
-        if target > now:
-            time.sleep(target - now)
-        index = sent % n
+    packets = 0
+
+    def transmit(index: int, rf_data: bytes) -> None:
+        nonlocal packets
         device = devices[index]
         # What send_data_async_64 does, keeping the frame id to time the status.
         packet = TransmitPacket(
-            device.get_next_frame_id(),
-            dest,
-            XBee16BitAddress.UNKNOWN_ADDRESS,
-            0,
-            0,
-            rf_data=payload(index + 1, seqs[index]),
+            device.get_next_frame_id(), dest, XBee16BitAddress.UNKNOWN_ADDRESS, 0, 0,
+            rf_data=rf_data,
         )
         with lock:
             sent_at[(index, packet.frame_id)] = time.monotonic()
         device.send_packet(packet)
-        seqs[index] += 1
-        sent += 1
+        packets += 1
+
+    start = time.monotonic()
+    while True:
+        target = start + sent / total_rate
+        if target - start >= duration:
+            break
+        dues = [due for p in packers if (due := p.due()) is not None]
+        wake = min([target, *dues])
+        now = time.monotonic()
+        if wake > now:
+            time.sleep(wake - now)
+        now = time.monotonic()
+        if target <= now:  # a sample taken at its payload's deadline still rides along
+            index = sent % n
+            frame = sample_frame(index + 1, seqs[index], target)
+            for batch in packers[index].add(frame, seqs[index], target, now):
+                transmit(index, batch.payload)
+            seqs[index] += 1
+            sent += 1
+        for index, packer in enumerate(packers):
+            if (batch := packer.take(now)) is not None:
+                transmit(index, batch.payload)
+    for index, packer in enumerate(packers):  # what is still open goes now
+        if (batch := packer.take(0.0, force=True)) is not None:
+            transmit(index, batch.payload)
     send_time = time.monotonic() - start
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline:
         with lock:
-            if sum(statuses.values()) >= sent:
+            if sum(statuses.values()) >= packets:
                 break
         time.sleep(0.01)
     cpu = time.process_time() - cpu0
@@ -172,6 +234,7 @@ def uav_worker(
         conn.send(
             {
                 "sent": sent,
+                "packets": packets,
                 "send_time": send_time,
                 "statuses": dict(statuses),
                 "cpu": cpu,
@@ -194,7 +257,15 @@ def positions(n_uavs: int, seed: int, radius: float) -> list[tuple[float, float,
     return out
 
 
-def run_mesh(nodes: int, rate: float, duration: float, seed: int, radius: float) -> dict[str, Any]:
+def radio_bytes(mesh: MeshEmulator) -> int:
+    """Bytes every module has transmitted (its ``ATBC`` counter: headers, retries, relays)."""
+    with mesh._lock:
+        return sum(node.stats["BC"] for node in mesh._nodes.values())
+
+
+def run_mesh(
+    nodes: int, rate: float, duration: float, seed: int, radius: float, budget: float = 0.0
+) -> dict[str, Any]:
     ctx = mp.get_context("spawn")
     with tempfile.TemporaryDirectory() as tmp:
         mesh = MeshEmulator(EmulatorConfig(seed=seed), link_dir=tmp)
@@ -211,7 +282,8 @@ def run_mesh(nodes: int, rate: float, duration: float, seed: int, radius: float)
             gp = ctx.Process(target=ground_worker, args=(ground.port, g_child), daemon=True)
             up = ctx.Process(
                 target=uav_worker,
-                args=([u.port for u in uavs], ground.address.packed, rate, duration, u_child),
+                args=([u.port for u in uavs], ground.address.packed, rate, duration, budget,
+                      u_child),
                 daemon=True,
             )
             gp.start()
@@ -221,6 +293,7 @@ def run_mesh(nodes: int, rate: float, duration: float, seed: int, radius: float)
             assert mesh._thread is not None
             clock = time.pthread_getcpuclockid(mesh._thread.ident)  # type: ignore[arg-type]
             mesh.reset_counters()
+            bytes0 = radio_bytes(mesh)
             cpu0 = time.clock_gettime(clock)
             t0 = time.monotonic()
             g_conn.send("go")
@@ -231,6 +304,7 @@ def run_mesh(nodes: int, rate: float, duration: float, seed: int, radius: float)
             while mesh.pending() and time.monotonic() < deadline:
                 time.sleep(0.01)
             counters = mesh.counters()
+            on_air = radio_bytes(mesh) - bytes0
             gnode = counters.nodes["ground"]
             g_conn.send(gnode.frames_out)  # frames for the ground host since the reset
             gnd = g_conn.recv()
@@ -241,8 +315,16 @@ def run_mesh(nodes: int, rate: float, duration: float, seed: int, radius: float)
         finally:
             mesh.stop()
     flow = counters.total_flow()
+    link = mesh.config.link
+    mac_acks = sum(c.acked for c in counters.links.values())
+    airtime = (on_air + mac_acks * link.mac_ack_bytes) * 8.0 / link.data_rate_bps
     return {
         "sent": uav["sent"],
+        "packets": uav["packets"],
+        "payloads_unique": gnd["payloads"],
+        "airtime": airtime,
+        "delay_p50": gnd["delay_p50"],
+        "delay_p95": gnd["delay_p95"],
         "send_time": uav["send_time"],
         "unique": gnd["unique"],
         "model_lost": flow.lost,
@@ -264,7 +346,8 @@ def run_loopback(nodes: int, rate: float, duration: float) -> dict[str, Any]:
     uavs = [network.join(name=f"uav{i + 1}") for i in range(nodes - 1)]
     seen: set[tuple[int, int]] = set()
     ground.add_receive_callback(
-        lambda s, p, t: seen.add((int.from_bytes(p[:2], "big"), int.from_bytes(p[2:6], "big")))
+        lambda s, p, t: seen.add((int.from_bytes(p[10:12], "big"),
+                                  int.from_bytes(p[12:16], "big")))
     )
     cpu0 = time.process_time()
     start = time.monotonic()
@@ -279,7 +362,7 @@ def run_loopback(nodes: int, rate: float, duration: float) -> dict[str, Any]:
         if target > now:
             time.sleep(target - now)
         index = sent % len(uavs)
-        uavs[index].send(ground.address, payload(index + 1, seqs[index]))
+        uavs[index].send(ground.address, sample_frame(index + 1, seqs[index], target))
         seqs[index] += 1
         sent += 1
     network.flush()
@@ -289,57 +372,94 @@ def run_loopback(nodes: int, rate: float, duration: float) -> dict[str, Any]:
     return {"sent": sent, "unique": len(seen), "rate": len(seen) / duration, "cpu": cpu / wall}
 
 
+def summary(res: dict[str, Any], duration: float) -> dict[str, float]:
+    """Per-sample figures of one run (loss per sample; unexplained loss per radio packet)."""
+    sent, packets = max(res["sent"], 1), max(res["packets"], 1)
+    loss = 1 - res["unique"] / sent
+    return {
+        "rate": res["unique"] / duration,
+        "loss": loss,
+        "model_loss": res["model_lost"] / packets,
+        "non_range_loss": max(0.0, loss - res["expected_loss"]),
+        "unexplained": (packets - res["payloads_unique"] - res["model_lost"]) / packets,
+        "airtime": res["airtime"] / max(res["unique"], 1),
+        "per_payload": res["sent"] / packets,
+    }
+
+
+def report_unpacked(prefix: str, res: dict[str, Any], got: dict[str, float],
+                    base: dict[str, Any]) -> None:
+    emit(f"{prefix}.delivered_rate", got["rate"], "msg/s", "loopback delivered_rate",
+         base["rate"])
+    emit(f"{prefix}.loss", got["loss"], "fraction", "link-model loss (emulator count)",
+         got["model_loss"])
+    emit(f"{prefix}.unexplained_loss", got["unexplained"], "fraction", "aim", 0.01)
+    emit(f"{prefix}.model_loss", got["model_loss"], "fraction", "analytic expected loss",
+         res["expected_loss"])
+    emit(f"{prefix}.non_range_loss", got["non_range_loss"], "fraction", "aim", 0.01)
+    emit(f"{prefix}.airtime_per_sample", got["airtime"], "s", "loopback (no air)", 0.0)
+    emit(f"{prefix}.emulator_cpu", res["emulator_cpu"], "cpu-s/s", "loopback cpu", base["cpu"])
+    emit(f"{prefix}.client_cpu", res["client_cpu"], "cpu-s/s", "loopback cpu", base["cpu"])
+
+
+def report_packed(prefix: str, res: dict[str, Any], got: dict[str, float],
+                  unpacked: dict[str, Any], plain: dict[str, float]) -> None:
+    emit(f"{prefix}.delivered_rate", got["rate"], "msg/s", "unpacked delivered_rate",
+         plain["rate"])
+    emit(f"{prefix}.airtime_per_sample", got["airtime"], "s", "unpacked airtime_per_sample",
+         plain["airtime"])
+    emit(f"{prefix}.non_range_loss", got["non_range_loss"], "fraction",
+         "unpacked non_range_loss", plain["non_range_loss"])
+    emit(f"{prefix}.loss", got["loss"], "fraction", "unpacked loss", plain["loss"])
+    emit(f"{prefix}.unexplained_loss", got["unexplained"], "fraction", "aim", 0.01)
+    emit(f"{prefix}.samples_per_payload", got["per_payload"], "samples", "unpacked", 1.0)
+    for q in ("delay_p50", "delay_p95"):
+        emit(f"{prefix}.{q}", res[q], "s", f"unpacked {q}", unpacked[q])
+    emit(f"{prefix}.client_cpu", res["client_cpu"], "cpu-s/s", "unpacked client_cpu",
+         unpacked["client_cpu"])
+
+
+def details(name: str, res: dict[str, Any]) -> None:
+    keys = ("sent", "packets", "unique", "host_drops", "queue_drops", "relayed", "statuses")
+    out: dict[str, Any] = {"name": name, **{k: res[k] for k in keys}}
+    out.update(send_time=round(res["send_time"], 3), open_time_s=round(res["open_time"], 3),
+               status_latency_p50_s=round(res["latency_p50"], 4))
+    print(json.dumps(out), file=sys.stderr, flush=True)
+
+
+def budget_tag(budget: float) -> str:
+    return f"packed{round(budget * 1000)}ms"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="short runs (under 20 s in all)")
+    parser.add_argument("--quick", action="store_true", help="short runs")
     parser.add_argument("--nodes", default="2,10,50", help="node counts (ground included)")
     parser.add_argument("--rate", type=float, default=10.0, help="messages/s per UAV")
     parser.add_argument("--duration", type=float, default=None, help="seconds of traffic")
     parser.add_argument("--radius", type=float, default=2000.0, help="UAVs within this (m)")
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--budgets", default="0.1",
+                        help="packing latency budgets to compare, seconds (comma-separated)")
     args = parser.parse_args(argv)
+    budgets = [float(b) for b in args.budgets.split(",") if b.strip()]
+    if any(not b > 0 for b in budgets):
+        parser.error("packing budgets must be > 0 (the unpacked run is always made)")
     for nodes in (int(n) for n in args.nodes.split(",")):
         if nodes < 2:
             parser.error("a run needs at least 2 nodes")
         duration = args.duration or ((2.5 if nodes > 10 else 1.0) if args.quick else 10.0)
         base = run_loopback(nodes, args.rate, min(duration, 1.0) if args.quick else duration)
-        res = run_mesh(nodes, args.rate, duration, args.seed, args.radius)
-        sent = max(res["sent"], 1)
-        rate = res["unique"] / duration
-        loss = 1 - res["unique"] / sent
-        model_loss = res["model_lost"] / sent
-        unexplained = (sent - res["unique"] - res["model_lost"]) / sent
         prefix = f"mesh.n{nodes}"
-        emit(f"{prefix}.delivered_rate", rate, "msg/s", "loopback delivered_rate", base["rate"])
-        emit(f"{prefix}.loss", loss, "fraction", "link-model loss (emulator count)", model_loss)
-        emit(f"{prefix}.unexplained_loss", unexplained, "fraction", "aim", 0.01)
-        emit(
-            f"{prefix}.model_loss",
-            model_loss,
-            "fraction",
-            "analytic expected loss",
-            res["expected_loss"],
-        )
-        emit(f"{prefix}.emulator_cpu", res["emulator_cpu"], "cpu-s/s", "loopback cpu", base["cpu"])
-        emit(f"{prefix}.client_cpu", res["client_cpu"], "cpu-s/s", "loopback cpu", base["cpu"])
-        print(
-            json.dumps(
-                {
-                    "name": f"{prefix}.details",
-                    "sent": res["sent"],
-                    "send_time": round(res["send_time"], 3),
-                    "received_unique": res["unique"],
-                    "ground_host_drops": res["host_drops"],
-                    "queue_drops": res["queue_drops"],
-                    "relayed": res["relayed"],
-                    "statuses": res["statuses"],
-                    "status_latency_p50_s": round(res["latency_p50"], 4),
-                    "open_time_s": round(res["open_time"], 3),
-                }
-            ),
-            file=sys.stderr,
-            flush=True,
-        )
+        unpacked = run_mesh(nodes, args.rate, duration, args.seed, args.radius)
+        plain = summary(unpacked, duration)
+        report_unpacked(prefix, unpacked, plain, base)
+        details(f"{prefix}.details", unpacked)
+        for budget in budgets:
+            res = run_mesh(nodes, args.rate, duration, args.seed, args.radius, budget)
+            name = f"{prefix}.{budget_tag(budget)}"
+            report_packed(name, res, summary(res, duration), unpacked, plain)
+            details(f"{name}.details", res)
     return 0
 
 
