@@ -208,13 +208,16 @@ def uav_worker(
         if wake > now:
             time.sleep(wake - now)
         now = time.monotonic()
-        if target <= now:  # a sample taken at its payload's deadline still rides along
+        # Every sample taken by now joins its payload before any payload is taken (as the
+        # transmitter drains its queues first): one taken at the deadline still rides along.
+        while target <= now and target - start < duration:
             index = sent % n
             frame = sample_frame(index + 1, seqs[index], target)
             for batch in packers[index].add(frame, seqs[index], target, now):
                 transmit(index, batch.payload)
             seqs[index] += 1
             sent += 1
+            target = start + sent / total_rate
         for index, packer in enumerate(packers):
             if (batch := packer.take(now)) is not None:
                 transmit(index, batch.payload)

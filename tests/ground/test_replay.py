@@ -160,6 +160,27 @@ def test_replay_of_a_signed_capture(tmp_path: Path, store: Store, typestore: Any
         assert other.count() == 0
 
 
+def test_replay_of_packed_payloads_stores_every_frame(tmp_path: Path, store: Store,
+                                                      typestore: Any, gas: Layout) -> None:
+    signer = Signer(KEY)
+    pth = compile_layout(typestore, "environ_msgs/msg/Pth", trailer=SIGNATURE_SIZE)
+    gas_signed = compile_layout(typestore, "environ_msgs/msg/Gas", trailer=SIGNATURE_SIZE)
+    builder = CaptureBuilder(tmp_path / "packed.jsonl", signer)
+    builder.hello(UAV1, "uav1", 4, "pth", pth)
+    builder.frame(UAV1, SpecFrame.for_layout(5, "gas", gas_signed).encode())
+    for i in range(0, 12, 3):  # three Pth and one Gas frame per payload, one trailer each
+        frames = [DataFrame(4, i + k, 70.0 + i + k, pth_payload(i + k)).encode() for k in range(3)]
+        frames.append(DataFrame(5, i // 3, 70.0 + i, struct.pack("<Bf", 2, 0.5)).encode())
+        builder.frame(UAV1, b"".join(frames))
+    builder.frame(UAV1, DataFrame(4, 12, 83.0, pth_payload(12)).encode() + b"\x04")  # cut tail
+    replay_capture(builder.write(), store, typestore, signer=signer)
+    counts = {s.topic: s.packets for s in link_stats(store)}
+    assert counts["pth"] == 13 and counts["gas"] == 4
+    assert [r.t for r in store.query(uav="uav1", topic="pth")] == [
+        *(70.0 + i for i in range(12)), 83.0]
+    assert store.event_totals()[("uav1", "*", "bad_frame")] == 1
+
+
 def test_capture_lines_round_trip() -> None:
     line = format_line(12.5, UAV1, b"\x00\xff")
     assert json.loads(line) == {"t": 12.5, "src": "0013A20040000001", "frame": "00ff"}

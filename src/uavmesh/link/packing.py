@@ -235,7 +235,7 @@ class Unpacker:
             if len(self._logged) >= _MAX_LOGGED:
                 self._logged.clear()
             self._logged.add(key)
-        what = str(last) if isinstance(last, BadFrame) else f"code {last.code}"
+        what = last.detail if isinstance(last, BadFrame) else f"code {last.code}"
         log.log(
             logging.WARNING if first else logging.DEBUG,
             "packed payload from [%s]: %d frame(s) kept, the rest dropped (%s: %s)%s",

@@ -34,7 +34,7 @@ class TransmitterStats:
     ignored: int = 0
     """Frames from addresses other than the ground station."""
     data_payloads: int = 0
-    """Radio payloads of data sent (each packs one or more samples)."""
+    """Radio payloads of data handed to the radio (each packs one or more samples)."""
 
     @property
     def data_sent(self) -> int:
