@@ -13,10 +13,10 @@ Per node count, unpacked (names without a packing tag):
   traffic over :class:`~uavmesh.radio.LoopbackTransport` (baseline, measured in this run);
 * ``loss`` — measured application loss, against the loss the link model caused (the
   emulator's own count of transmissions that never reached the ground module);
-* ``unexplained_loss`` — loss the link model did not cause (emulator overload, host drops,
-  client bugs), against the aim of 1 %;
-* ``model_loss`` — the link model's losses, against its analytic expectation for the
-  routes in use (checks the calibration at this geometry);
+* ``unexplained_loss`` — radio packets lost that the emulator did not count as lost
+  (emulator overload, host drops, client bugs), against the aim of 1 %;
+* ``model_loss`` — packets the emulator lost (range, fades, and full radio queues), against
+  the analytic range/fade expectation for the routes in use;
 * ``emulator_cpu`` / ``client_cpu`` — CPU seconds per second of the emulator thread and of
   the digi-xbee worker processes, against the CPU of the loopback run;
 * ``non_range_loss`` — sample loss beyond the analytic range/fade loss of the link model
@@ -30,8 +30,12 @@ Packed, per budget (``mesh.n50.packed100ms.*``), against the unpacked run: ``del
 ``delay_p50`` / ``delay_p95`` (sample taken -> split at the ground application) and
 ``unexplained_loss``.
 
-Prints one JSON object per line. ``--quick`` finishes in under 20 s for ``--nodes 2,10``
-(``--quick`` at 50 nodes takes about a minute: three runs of 2.5 s plus start-up).
+At ``--rate`` r samples/s per UAV a payload packs at most ``1 + floor(budget * r)`` samples
+(a sample taken at its payload's deadline rides along): 2 at 100 ms and 10 samples/s.
+
+Prints one JSON object per line (details per run on stderr). ``--quick`` makes 1-2.5 s runs;
+each node count now runs twice (unpacked, then each budget), so it takes about twice as long
+as before.
 """
 
 from __future__ import annotations
