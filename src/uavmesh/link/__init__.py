@@ -2,6 +2,8 @@
 
 - :mod:`~uavmesh.link.frames`: the six frames, byte-exact ``encode`` / never-raising ``decode``.
 - :mod:`~uavmesh.link.signing`: the optional 8-byte HMAC trailer and key loading.
+- :mod:`~uavmesh.link.packing`: several data frames in one payload (:class:`Packer`,
+  :func:`split_packed`), one signature over them.
 - :class:`SenderSession`: the sender role (hostname, specs with back-off, data after ack).
 - :class:`ReceiverSession`: the receiver role (registrations, acks, counters, samples), its
   tables bounded by :class:`SessionLimits` (what they evicted: :class:`GuardStats`).
@@ -27,6 +29,14 @@ from uavmesh.link.frames import (
     encode,
 )
 from uavmesh.link.limits import GuardStats, SessionLimits
+from uavmesh.link.packing import (
+    DEFAULT_PACK_BUDGET_S,
+    Batch,
+    Packer,
+    Unpacker,
+    UnpackStats,
+    split_packed,
+)
 from uavmesh.link.receiver import (
     CodeStats,
     Outcome,
@@ -40,9 +50,11 @@ from uavmesh.link.sender import Backoff, SenderSession, SenderStats, SensorState
 from uavmesh.link.signing import Signer, generate_key, load_key, load_signer
 
 __all__ = [
+    "DEFAULT_PACK_BUDGET_S",
     "AckFrame",
     "Backoff",
     "BadFrame",
+    "Batch",
     "CodeStats",
     "DataFrame",
     "Frame",
@@ -52,6 +64,7 @@ __all__ = [
     "LinkEndpoint",
     "LinkError",
     "Outcome",
+    "Packer",
     "Reason",
     "Received",
     "ReceiverSession",
@@ -68,10 +81,13 @@ __all__ = [
     "SpecFrame",
     "UnknownHostnameFrame",
     "UnknownSensorFrame",
+    "UnpackStats",
+    "Unpacker",
     "decode",
     "describe",
     "encode",
     "generate_key",
     "load_key",
     "load_signer",
+    "split_packed",
 ]

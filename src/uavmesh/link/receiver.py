@@ -54,6 +54,7 @@ from uavmesh.link.frames import (
 )
 from uavmesh.link.limits import GuardStats, SessionLimits, TokenBucket
 from uavmesh.link.marks import ReplayGuard
+from uavmesh.link.packing import Unpacker
 from uavmesh.link.refusals import TypeResolver
 from uavmesh.link.signing import Signer
 from uavmesh.link.sources import (
@@ -184,6 +185,7 @@ class ReceiverSession:
         self._last_reply: OrderedDict[tuple[int, int], float] = OrderedDict()
         self._replay = ReplayGuard(limits)
         self._counts = _Counts()
+        self.unpacker = Unpacker()
 
     @property
     def max_sources(self) -> int:
@@ -232,8 +234,30 @@ class ReceiverSession:
     # -- receiving -----------------------------------------------------------------------
 
     def receive(self, source: int, raw: bytes, rx_time: float | None = None) -> Received:
-        """Decode (and verify) one payload from ``source`` and act on it."""
+        """Decode (and verify) one frame from ``source`` and act on it (a packed payload is
+        one bad frame here: radio payloads go to :meth:`receive_payload`)."""
         return self.handle(source, decode(raw, source=source, signer=self.signer), rx_time)
+
+    def receive_payload(
+        self, source: int, raw: bytes, rx_time: float | None = None
+    ) -> list[Received]:
+        """Decode (and verify) one radio payload from ``source``, a lone frame or several
+        packed data frames (:mod:`uavmesh.link.packing`); one :class:`Received` per frame."""
+        frame = decode(raw, source=source, signer=self.signer)
+        return self.handle_payload(source, frame, rx_time)
+
+    def handle_payload(
+        self, source: int, frame: Frame | BadFrame, rx_time: float | None = None
+    ) -> list[Received]:
+        """:meth:`handle` for every frame packed in a decoded payload."""
+        sizes = self.registrations(source)
+
+        def payload_size(code: int) -> int | None:
+            reg = sizes.get(code)
+            return None if reg is None else reg.layout.size
+
+        parts = self.unpacker.split(source, frame, payload_size)
+        return [self.handle(source, part, rx_time) for part in parts]
 
     def handle(
         self, source: int, frame: Frame | BadFrame, rx_time: float | None = None
