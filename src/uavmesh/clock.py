@@ -108,6 +108,20 @@ class ScaledClock(_RealClock):
             self._anchor = (start + (wall - origin) * old, wall, rate)
             self.rate = rate
 
+    @property
+    def anchor(self) -> tuple[float, float, float]:
+        """``(start, origin, rate)``: the clock reads ``start`` at ``time.monotonic() ==
+        origin`` and runs ``rate`` times real time from there (to share it with another
+        process on this host, whose monotonic clock is the same)."""
+        return self._anchor
+
+    def set_anchor(self, start: float, origin: float, rate: float) -> None:
+        """Run as the clock whose :attr:`anchor` is ``(start, origin, rate)``."""
+        self._check(rate)
+        with self._lock:
+            self._anchor = (start, origin, rate)
+            self.rate = rate
+
     def monotonic_at(self, t: float) -> float:
         """The ``time.monotonic()`` reading at which this clock reads ``t`` (at today's rate)."""
         start, origin, rate = self._anchor

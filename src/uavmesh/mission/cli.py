@@ -93,6 +93,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ground-distance", type=_non_negative_float, default=2000.0, metavar="M",
                    help="metres from the map's south edge to the ground station (default 2000)")
     p.add_argument("--quiet", action="store_true", help="no live view")
+    fleet = p.add_mutually_exclusive_group()
+    fleet.add_argument("--processes", dest="processes", action="store_true", default=False,
+                       help="run the mesh emulator and each aircraft as its own process "
+                       "(`uavmesh mesh`, `uavmesh uav`), as on hardware")
+    fleet.add_argument("--in-process", dest="processes", action="store_false",
+                       help="run the mesh and the aircraft as threads of this process "
+                       "(the default)")
     p.set_defaults(handler=run_mission_command)
 
 
@@ -113,6 +120,7 @@ def build_config(args: argparse.Namespace, out: Path) -> MissionConfig:
         preset=args.preset, relay=args.relay, seed=args.seed, out_dir=out, db_url=args.db,
         realtime=args.realtime, paced=not args.fixed_speed, cut_uplink_at_s=args.cut_uplink_at,
         ground_distance_m=args.ground_distance, view="off" if args.quiet else "auto",
+        processes=args.processes,
     )
 
 
@@ -138,5 +146,8 @@ def run_mission_command(args: argparse.Namespace) -> int:
     print(f"report: {result.files.get('report', out / 'report.md')}")
     if result.planner_error:
         _error(f"the planner failed: {result.planner_error}")
+        return EXIT_ERROR
+    if result.fleet_error:
+        _error(f"the fleet failed: {result.fleet_error}")
         return EXIT_ERROR
     return 130 if result.interrupted else 0

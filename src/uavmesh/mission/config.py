@@ -60,6 +60,9 @@ class MissionConfig:
     paced: bool = True
     """Slow the clock below ``speed`` while the pipeline falls behind (``mission.pace``);
     False: run at exactly ``speed`` (the delays then describe the host's load)."""
+    processes: bool = False
+    """Run the mesh emulator and each aircraft as its own process (``uavmesh mesh``, ``uavmesh
+    uav``: :mod:`.procfleet`); False: all of them as threads of the mission's process."""
     # -- radio geometry ------------------------------------------------------------------------
     ground_distance_m: float = 2000.0
     """How far south of the map's southern edge (centre) the ground station stands."""

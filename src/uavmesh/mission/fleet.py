@@ -32,11 +32,19 @@ from uavmesh.mission.world import MissionWorld
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.sim import SIMULATOR, FlightState, Plan
 from uavmesh.sim.failsafe import SafeLoiter
-from uavmesh.sim.guard import PlanGuard
+from uavmesh.sim.guard import GuardCounts, PlanGuard
 from uavmesh.uav.bus import BusMessage
 from uavmesh.world.sensors import CELL_M
 
-__all__ = ["BAUD", "EmulatedFleet", "OnboardPlans", "ReceivedPlan", "node_document"]
+__all__ = [
+    "BAUD",
+    "EmulatedFleet",
+    "FlightRecord",
+    "OnboardPlans",
+    "ReceivedPlan",
+    "node_document",
+    "write_node_configs",
+]
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +65,22 @@ class ReceivedPlan:
 
     arrived: float
     plan: Plan
+
+
+@dataclass(frozen=True)
+class FlightRecord:
+    """What one aircraft flew (for the report): its states (system time), the plans it
+    received, its GPS time of a system time, its plan guard's counts, when it left the map."""
+
+    trajectory: list[FlightState]
+    received: list[ReceivedPlan]
+    gps_of: Callable[[float], float]
+    guard: GuardCounts
+    left_map_at: float | None
+
+    def late(self) -> int:
+        """Plans that arrived after their start time."""
+        return sum(1 for p in self.received if self.gps_of(p.arrived) > p.plan.start)
 
 
 class OnboardPlans:
@@ -131,9 +155,30 @@ def node_document(config: MissionConfig, world: MissionWorld, index: int, port: 
             "clock_rate": config.speed,
             "loiter_roll_deg": config.loiter_roll_deg,
             "map_size": list(world.shape),
+            "guard_preset": config.preset,
+            "stale_plan_s": config.round_s,
         },
         "sensor": sensor_sections(config),
     }
+
+
+CONFIG_HEADER = ("uavmesh uav --config {name}: aircraft {hostname} of this mission (ports: the"
+                 " mission's emulated XBees).\nOn hardware set radio.port, radio.baud,"
+                 " radio.ground (the ground XBee's SH+SL) and\nsim.clock_rate = 1.0; see"
+                 " docs/mission.md.")
+
+
+def write_node_configs(config: MissionConfig, world: MissionWorld, ports: dict[str, str],
+                       ground_address: int, directory: Path) -> list[Path]:
+    """Each node's configuration as TOML in ``directory`` (``ports``: hostname -> port)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, hostname in enumerate(config.hostnames):
+        doc = node_document(config, world, i, ports[hostname], ground_address)
+        path = directory / f"{hostname}.toml"
+        path.write_text(dumps(doc, CONFIG_HEADER.format(name=path.name, hostname=hostname)))
+        paths.append(path)
+    return paths
 
 
 class EmulatedFleet:
@@ -207,19 +252,17 @@ class EmulatedFleet:
 
     def write_configs(self, directory: Path) -> list[Path]:
         """Each node's configuration as TOML, ports as in this mission (emulated)."""
-        directory.mkdir(parents=True, exist_ok=True)
-        ground = int(self.ground.address)
-        paths = []
-        for i, hostname in enumerate(self.config.hostnames):
-            doc = node_document(self.config, self.world, i, self.radios[hostname].port, ground)
-            path = directory / f"{hostname}.toml"
-            header = (f"uavmesh uav --config {path.name}: aircraft {hostname} of this mission"
-                      " (ports: the mission's emulated XBees).\nOn hardware set radio.port,"
-                      " radio.baud, radio.ground (the ground XBee's SH+SL) and\nsim.clock_rate"
-                      " = 1.0; see docs/mission.md.")
-            path.write_text(dumps(doc, header))
-            paths.append(path)
-        return paths
+        ports = {h: self.radios[h].port for h in self.config.hostnames}
+        return write_node_configs(self.config, self.world, ports, int(self.ground.address),
+                                  directory)
+
+    def begin(self, clock: Any) -> float:
+        """Build the nodes on ``clock`` (just restarted) and run the mesh on it; the clock's
+        time when the mission starts (before the nodes were built)."""
+        start = float(clock.now())
+        self.build_nodes(clock)
+        self.mesh.follow_clock(clock)
+        return start
 
     # -- running ---------------------------------------------------------------------------------
 
@@ -255,4 +298,28 @@ class EmulatedFleet:
 
     def trajectories(self) -> dict[str, list[FlightState]]:
         return {h: list(node.sim.flight.trajectory) for h, node in self.nodes.items()}
+
+    def failure(self) -> str | None:
+        """Why the fleet cannot go on: never, in one process (its errors raise)."""
+        return None
+
+    def backlog_ages(self, now: float) -> list[float]:
+        """Per aircraft, the oldest sample waiting on board for its radio (simulated s)."""
+        return [node.transmitter.backlog_age(now) for node in self.nodes.values()
+                if node.transmitter is not None]
+
+    def plan_progress(self, hostname: str) -> tuple[int, int | None]:
+        """Plans received on board so far, and the round of the last."""
+        onboard = self.onboard.get(hostname)
+        if onboard is None:
+            return 0, None
+        return len(onboard.received()), onboard.last_round()
+
+    def record(self, hostname: str) -> FlightRecord:
+        node = self.nodes[hostname]
+        guard = node.sim.flight.guard
+        return FlightRecord(list(node.sim.flight.trajectory), self.onboard[hostname].received(),
+                            node.gps.to_gps_or_nominal,
+                            guard.counts if guard is not None else GuardCounts(),
+                            node.sim.flight.left_map_at)
 

@@ -86,6 +86,8 @@ class MissionResult:
     """Simulated seconds flown per wall second (the paced clock's average)."""
     pace_slowdowns: int = 0
     """Times the mission slowed its clock because the pipeline fell behind."""
+    fleet_error: str | None = None
+    """Why the fleet ended the mission early (a child process of ``--processes`` exited)."""
 
     def uav(self, name: str) -> UavSummary:
         return next(u for u in self.uavs if u.uav == name)
@@ -110,6 +112,7 @@ class MissionResult:
                         for u in self.uavs},
             "files": {k: str(v) for k, v in self.files.items()},
             "interrupted": self.interrupted, "planner_error": self.planner_error,
+            "fleet_error": self.fleet_error, "processes": c.processes,
             "warnings": self.warnings,
         }
 

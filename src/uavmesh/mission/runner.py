@@ -31,16 +31,17 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from uavmesh.clock import ScaledClock
+from uavmesh.clockshare import PublishedClock
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionConfigError, MissionError
-from uavmesh.mission.fleet import BAUD, EmulatedFleet, OnboardPlans
+from uavmesh.mission.fleet import BAUD, EmulatedFleet
 from uavmesh.mission.loop import PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
 from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundPlanner
 from uavmesh.mission.plume_fit import PlumeEstimate, fit_plume
+from uavmesh.mission.procfleet import ProcessFleet
 from uavmesh.mission.report import ReportData, write_report
 from uavmesh.mission.result import MissionResult, UavSummary, keep_up_warnings, plan_following
 from uavmesh.mission.tomlout import dumps
@@ -48,7 +49,6 @@ from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.view import FleetLine, LiveView, ViewState
 from uavmesh.mission.world import METHANE_G_MOL, MissionWorld, build_world
 from uavmesh.sim.failsafe import SafeLoiter
-from uavmesh.sim.guard import GuardCounts
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.world.sensors import GeoOrigin
 
@@ -75,17 +75,21 @@ def _single_threaded_blas() -> Iterator[None]:
         yield
 
 
+Fleet = EmulatedFleet | ProcessFleet
+"""The aircraft and their mesh: threads of this process, or processes (``--processes``)."""
+
+
 @dataclass
 class _Live:
     """The running parts of a mission (between start and stop)."""
 
-    fleet: EmulatedFleet
+    fleet: Fleet
     store: Any
     station: Any
     loop: PlannerLoop
     monitor: LinkMonitor
     picture: GroundPicture
-    clock: ScaledClock
+    clock: PublishedClock
     gps0: float
     wall0: float
     pacer: Pacer
@@ -101,6 +105,7 @@ class Mission:
         self.config = config
         self.view = LiveView(stream, config.view)
         self._stop = threading.Event()
+        self._fleet_error: str | None = None
         self.live: _Live | None = None
         """The running parts, kept after the run for inspection (tests, notebooks)."""
 
@@ -129,17 +134,18 @@ class Mission:
         with ExitStack() as stack:
             stack.enter_context(_single_threaded_blas())
             links = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavmesh-mesh-")))
-            fleet = EmulatedFleet(c, world, typestore, links)
+            fleet: Fleet = (ProcessFleet if c.processes else EmulatedFleet)(c, world, typestore,
+                                                                            links)
             stack.callback(fleet.close)
             return self._with_fleet(fleet, world, typestore, planner, stack)
 
-    def _with_fleet(self, fleet: EmulatedFleet, world: MissionWorld, typestore: Any,
+    def _with_fleet(self, fleet: Fleet, world: MissionWorld, typestore: Any,
                     planner: RoundPlanner, stack: ExitStack) -> MissionResult:
         from uavmesh.ground import open_store
         from uavmesh.radio import open_transport
 
         fleet.open_radios()
-        clock = ScaledClock(self.config.speed)  # restarted when the mission starts
+        clock = PublishedClock(self.config.speed)  # restarted when the mission starts
         try:
             ground_radio = open_transport(fleet.ground.url + f"?baud={BAUD}", clock=clock)
         except Exception as exc:
@@ -159,14 +165,13 @@ class Mission:
 
     # -- start, fly, stop ------------------------------------------------------------------------
 
-    def _start(self, fleet: EmulatedFleet, world: MissionWorld, typestore: Any,
-               planner: RoundPlanner, store: Any, radio: Any, clock: ScaledClock) -> _Live:
+    def _start(self, fleet: Fleet, world: MissionWorld, typestore: Any,
+               planner: RoundPlanner, store: Any, radio: Any, clock: PublishedClock) -> _Live:
         from uavmesh.ground import GroundStation
 
         c = self.config
         clock.restart()
-        gps0 = unix_to_gps(clock.now())
-        fleet.build_nodes(clock)
+        gps0 = unix_to_gps(fleet.begin(clock))
         station = GroundStation(radio, store, typestore, clock=clock, to_gps=unix_to_gps)
         frame = GeoFrame(GeoOrigin(*c.origin))
         picture = GroundPicture(world.preset, world.prior, frame, c.hostnames, gps0)
@@ -174,7 +179,6 @@ class Mission:
         loop = PlannerLoop(c, picture, planner, station, typestore, clock,
                            truth_wind=world.true_wind(), latency=monitor.latency)
         pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, clock))
-        fleet.mesh.follow_clock(clock)
         live = _Live(fleet, store, station, loop, monitor, picture, clock, gps0,
                      time.monotonic(), pacer)
         self.live = live
@@ -195,20 +199,18 @@ class Mission:
         return PaceConfig(max_rate=c.speed, min_rate=min(c.speed, MIN_RATE),
                           initial_rate=min(c.speed, START_RATE))
 
-    def _lag_of(self, fleet: EmulatedFleet, loop: PlannerLoop, clock: Any) -> Callable[[], float]:
+    def _lag_of(self, fleet: Fleet, loop: PlannerLoop, clock: Any) -> Callable[[], float]:
         """Simulated seconds the mission is behind: the oldest sample still waiting on board
         for its radio, or a round the planner started late."""
         planner = planner_lag(lambda: loop.stats.late_rounds, self.config.round_s)
 
         def lag() -> float:
             now = clock.now()
-            onboard = [node.transmitter.backlog_age(now) for node in fleet.nodes.values()
-                       if node.transmitter is not None]
-            return max([planner(), *onboard])
+            return max([planner(), *fleet.backlog_ages(now)])
 
         return lag
 
-    def _write_configs(self, fleet: EmulatedFleet) -> None:
+    def _write_configs(self, fleet: Fleet) -> None:
         directory = self.config.out_dir / "config"
         fleet.write_configs(directory)
         doc = {"radio": {"port": fleet.ground_port, "baud": BAUD},
@@ -227,6 +229,10 @@ class Mission:
             states = live.states = live.fleet.follow()
             if live.loop.error is not None:
                 log.error("the planner failed (%s): ending the mission", live.loop.error)
+                return
+            self._fleet_error = live.fleet.failure()
+            if self._fleet_error is not None:
+                log.error("the fleet failed (%s): ending the mission", self._fleet_error)
                 return
             self.view.show(self._view_state(live, states))
             live.pacer.update()
@@ -271,6 +277,7 @@ class Mission:
             counters=dict(vars(picture.counters)), interrupted=interrupted,
             planner_error=None if live.loop.error is None else str(live.loop.error),
             speed_achieved=live.pacer.achieved(), pace_slowdowns=live.pacer.slowed,
+            fleet_error=self._fleet_error,
         )
         result.warnings = keep_up_warnings(result.uavs, self.config.speed)
         for warning in result.warnings:
@@ -290,24 +297,23 @@ class Mission:
         lines = {s.uav: s for s in links if s.topic == "*"}
         out = []
         for i, h in enumerate(self.config.hostnames):
-            node = live.fleet.nodes[h]
-            onboard = live.fleet.onboard[h]
-            states = list(node.sim.flight.trajectory)
+            flown = live.fleet.record(h)
+            states = flown.trajectory
             since, until = _system(live.gps0), _system(end)
-            follow = plan_following(states, onboard.received(), self.config.dt,
-                                    node.gps.to_gps_or_nominal, since, until)
+            follow = plan_following(states, flown.received, self.config.dt, flown.gps_of,
+                                    since, until)
             off = sum(1 for s in states if since <= s.time <= until
                       and not _on_map(s.x, s.y, live.picture.preset.shape))
-            left = node.sim.flight.left_map_at
-            guard = _guard(node)
+            left = flown.left_map_at
+            guard = flown.guard
             s = lines.get(h)
             out.append(UavSummary(
                 uav=h, packets=s.packets if s else 0, drops=s.drops if s else 0,
                 drop_rate=s.drop_rate if s else 0.0, delay_mean=s.delay_mean if s else None,
                 delay_q1=s.delay_q1 if s else None, delay_median=s.delay_median if s else None,
                 delay_q3=s.delay_q3 if s else None, delay_p95=s.delay_p95 if s else None,
-                plans_sent=live.loop.stats.plans_sent[h], plans_received=len(onboard.received()),
-                plans_late=onboard.late(), geofence_cuts=live.loop.planner.geofence_cuts[i],
+                plans_sent=live.loop.stats.plans_sent[h], plans_received=len(flown.received),
+                plans_late=flown.late(), geofence_cuts=live.loop.planner.geofence_cuts[i],
                 onboard_cuts=guard.cut + guard.refused, onboard_stale=guard.stale,
                 plan_covered=follow.covered,
                 plan_followed=follow.followed, off_map_steps=off,
@@ -346,7 +352,7 @@ class Mission:
         )
 
     def _fleet_line(self, link: UavLink, live: _Live, state: Any, gps: float) -> FleetLine:
-        onboard: OnboardPlans | None = live.fleet.onboard.get(link.uav)
+        plans, last_round = live.fleet.plan_progress(link.uav)
         seen = None if link.last_rx is None else max(0.0, gps - link.last_rx)
         status = "ok"
         if state is not None and not _on_map(state.x, state.y, live.picture.preset.shape):
@@ -356,8 +362,7 @@ class Mission:
         return FleetLine(
             uav=link.uav, last_seen_s=seen, packets=link.packets, drops=link.drops,
             delay_p50=link.delay_p50, delay_p95=link.delay_p95,
-            plan_round=None if onboard is None else onboard.last_round(),
-            plans=0 if onboard is None else len(onboard.received()),
+            plan_round=last_round, plans=plans,
             x=None if state is None else state.x, y=None if state is None else state.y,
             status=status,
         )
@@ -398,7 +403,3 @@ def run_mission(config: MissionConfig, *, stream: TextIO | None = None) -> Missi
     """Run one mission (see :class:`Mission`)."""
     return Mission(config, stream=stream).run()
 
-
-def _guard(node: Any) -> GuardCounts:
-    guard = node.sim.flight.guard
-    return guard.counts if guard is not None else GuardCounts()

@@ -27,6 +27,7 @@ from uavmesh.plan.aircraft import MAX_ROLL, MAX_ROLL_DEG, Aircraft, cell_of, on_
 from uavmesh.plan.belief import BeliefMap, binary_entropy, footprint_variances
 from uavmesh.plan.env import ENV_ID, ExplorationEnv, make_preset
 from uavmesh.plan.errors import (
+    ClusterError,
     EpisodeOverError,
     PlanError,
     PolicyError,
@@ -76,6 +77,7 @@ __all__ = [
     "UAVMESH",
     "Aircraft",
     "BeliefMap",
+    "ClusterError",
     "EpisodeOverError",
     "EpisodeResult",
     "EvalResult",

@@ -19,6 +19,7 @@ from typing import Any
 
 __all__ = ["register"]
 
+EXIT_FAILURE = 1
 EXIT_USAGE = 2
 
 
@@ -92,6 +93,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--plot", metavar="DIR", help="write trajectory and reward plots into DIR")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="run the episodes as Ray tasks instead of --workers: a local Ray, or the cluster "
+        "at ADDRESS (e.g. ray://head:10001 or auto); needs the cluster extra "
+        "(pip install -e '.[cluster]')",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=run)
 
@@ -111,9 +121,28 @@ def _table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _evaluate(args: argparse.Namespace, preset: Any, progress: Any) -> list[Any]:
+    from uavmesh.plan.evaluation import evaluate
+
+    return evaluate(
+        args.policy,
+        args.uavs,
+        episodes=args.episodes,
+        seed=args.seed,
+        preset=preset,
+        turn_taking=args.turn_taking,
+        workers=args.workers,
+        window=not args.full_map,
+        keep_trajectories=args.plot is not None,
+        progress=progress,
+        eval_decay=args.eval_decay,
+        ray_address=args.ray,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
-    from uavmesh.plan.errors import PlanError
-    from uavmesh.plan.evaluation import evaluate, make_planner, plot_results
+    from uavmesh.plan.errors import ClusterError, PlanError
+    from uavmesh.plan.evaluation import make_planner, plot_results
     from uavmesh.plan.presets import get_preset
     from uavmesh.plan.registry import PolicySpec, build_policy
 
@@ -123,7 +152,14 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         print("uavmesh evaluate: --seed must be >= 0", file=sys.stderr)
         return EXIT_USAGE
+    if args.ray is not None and args.workers != 1:
+        print("uavmesh evaluate: give --ray or --workers, not both", file=sys.stderr)
+        return EXIT_USAGE
     try:
+        if args.ray is not None:
+            from uavmesh.plan.cluster import require_ray
+
+            require_ray()
         preset = get_preset(args.preset)
         for name in args.policy:  # fail before any work (and before the progress bar)
             spec = PolicySpec(preset, window=not args.full_map)
@@ -142,19 +178,11 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
         disable=args.no_progress,
     ) as bar:
-        results = evaluate(
-            args.policy,
-            args.uavs,
-            episodes=args.episodes,
-            seed=args.seed,
-            preset=preset,
-            turn_taking=args.turn_taking,
-            workers=args.workers,
-            window=not args.full_map,
-            keep_trajectories=args.plot is not None,
-            progress=bar.update,
-            eval_decay=args.eval_decay,
-        )
+        try:
+            results = _evaluate(args, preset, bar.update)
+        except ClusterError as exc:
+            print(f"uavmesh evaluate: {exc}", file=sys.stderr)
+            return EXIT_FAILURE
     rows = [r.to_json() for r in results]
     if args.json:
         for row in rows:

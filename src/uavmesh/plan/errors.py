@@ -23,3 +23,7 @@ class EpisodeOverError(PlanError, RuntimeError):
 
 class PolicyError(PlanError):
     """A policy cannot be built or cannot act (unknown name, missing model, no critic...)."""
+
+
+class ClusterError(PlanError):
+    """Episodes cannot run on Ray (not installed, no cluster at the address, a task failed)."""

@@ -180,9 +180,14 @@ def run_episode(
             sim.decay_world(decay)
     rmse = math.nan
     if compute_wind_rmse:
+        from threadpoolctl import threadpool_limits
+
         from uavmesh.plan.wind_estimate import fit_wind, wind_rmse
 
-        rmse = wind_rmse(fit_wind(sim.measurements, p.shape), sim.wind_grid)
+        # One BLAS thread: the GP's sums then run in one order on every host and backend
+        # (a Ray worker gets one thread), so the RMSE is the same to the last digit.
+        with threadpool_limits(limits=1, user_api="blas"):
+            rmse = wind_rmse(fit_wind(sim.measurements, p.shape), sim.wind_grid)
     result = EpisodeResult(
         policy=policy,
         n_uavs=n_uavs,
@@ -290,11 +295,14 @@ def evaluate(
     keep_trajectories: bool = True,
     progress: Callable[[int], None] | None = None,
     eval_decay: bool = False,
+    ray_address: str | None = None,
 ) -> list[EvalResult]:
     """Evaluate every policy with every UAV count; one :class:`EvalResult` each, in order.
 
     ``progress(n)`` is called as episodes finish. With ``keep_trajectories`` the first
-    episode of each pair keeps its trajectories (``result.sample``) for plots.
+    episode of each pair keeps its trajectories (``result.sample``) for plots. With
+    ``ray_address`` (``"local"`` or a cluster's address) the episodes run as Ray tasks
+    (:mod:`uavmesh.plan.cluster`) instead of ``workers`` processes; the results are the same.
     """
     p = get_preset(preset)
     if episodes < 1:
@@ -321,7 +329,12 @@ def evaluate(
     done: dict[tuple[str, int], list[EpisodeResult]] = {
         (name, n): [] for name in policies for n in uavs
     }
-    if workers <= 1:
+    if ray_address is not None:
+        from uavmesh.plan.cluster import ray_map
+
+        for r in ray_map(_run_task, tasks, ray_address, progress):
+            done[(r.policy, r.n_uavs)].append(r)
+    elif workers <= 1:
         for task in tasks:
             r = _run_task(task)
             done[(r.policy, r.n_uavs)].append(r)

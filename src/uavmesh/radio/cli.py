@@ -6,6 +6,7 @@ import argparse
 import re
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 EXIT_USAGE = 2
 
@@ -74,6 +75,18 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--data-rate", type=_positive, default=200_000.0, help="RF data rate in bit/s"
+    )
+    parser.add_argument(
+        "--clock",
+        metavar="FILE",
+        help="once FILE exists, model time on the simulated clock shared through it "
+        "(`uavmesh mission --processes`) instead of --time-scale",
+    )
+    parser.add_argument(
+        "--positions",
+        metavar="FILE",
+        help='move the nodes as FILE says ({"NAME": [x, y, z], ...}, metres; re-read when '
+        "it changes)",
     )
 
 
@@ -163,8 +176,7 @@ def run_mesh(args: argparse.Namespace) -> int:
         for info in emulator.nodes():
             line = {"name": info.name, "address": str(info.address), "port": info.port}
             print(json.dumps(line), flush=True)
-        while not stop.wait(0.5):
-            pass
+        _follow(emulator, args, stop)
         return 0
     finally:
         emulator.stop()
@@ -175,6 +187,49 @@ def run_mesh(args: argparse.Namespace) -> int:
                 os.rmdir(directory)
             except OSError:
                 log.warning("left %s in place (not empty)", directory)
+
+
+def _follow(emulator: Any, args: argparse.Namespace, stop: Any) -> None:
+    """Until ``stop``: follow the shared clock and the positions file, if given."""
+    from pathlib import Path
+
+    from uavmesh.clockshare import ClockFollower
+
+    clock_file = None if args.clock is None else Path(args.clock)
+    positions = None if args.positions is None else Path(args.positions)
+    follower: ClockFollower | None = None
+    seen = -1
+    poll = 0.5 if clock_file is None and positions is None else 0.05
+    try:
+        while not stop.wait(poll):
+            if follower is None and clock_file is not None and clock_file.exists():
+                follower = ClockFollower(clock_file)
+                emulator.follow_clock(follower.start())
+            if positions is not None:
+                seen = _move(emulator, positions, seen)
+    finally:
+        if follower is not None:
+            follower.stop()
+
+
+def _move(emulator: Any, path: Any, seen: int) -> int:
+    """Apply the positions in ``path`` if it changed since ``seen`` (its mtime); the mtime."""
+    import json
+    import logging
+
+    try:
+        mtime = path.stat().st_mtime_ns
+        if mtime == seen:
+            return seen
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return seen
+    for name, position in doc.items():
+        try:
+            emulator.move(name, position)
+        except (KeyError, ValueError) as exc:
+            logging.getLogger(__name__).warning("cannot move %s: %s", name, exc)
+    return int(mtime)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

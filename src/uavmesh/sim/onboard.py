@@ -52,6 +52,8 @@ class NodeSimulator:
             map_size=cfg.map_size,
             gps_time=node.gps.to_gps_or_nominal,
         )
+        if cfg.guard_preset is not None:
+            _guard(flight, cfg.guard_preset, cfg.loiter_roll_deg, cfg.stale_plan_s)
         flight.attach(node.bus)
 
         def fly() -> None:
@@ -59,6 +61,18 @@ class NodeSimulator:
 
         node.executor.create_timer(SIM_STEP_S, fly)
         return build_simulation(cfg, flight, atmosphere=atmosphere, t0=node.clock.now())
+
+
+def _guard(flight: SimFlight, preset_name: str, loiter_roll_deg: float,
+           stale_plan_s: float | None) -> None:
+    from uavmesh.plan.presets import get_preset
+    from uavmesh.sim.failsafe import SafeLoiter
+    from uavmesh.sim.guard import PlanGuard
+
+    loiter = SafeLoiter.for_preset(get_preset(preset_name), loiter_roll_deg)
+    flight.fallback = loiter
+    if stale_plan_s is not None:
+        flight.guard = PlanGuard(loiter, stale_after_s=stale_plan_s)
 
 
 SIMULATOR = NodeSimulator()

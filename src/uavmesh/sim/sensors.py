@@ -93,6 +93,17 @@ class Simulation:
         state = self.flight.state
         return {"x": state.x, "y": state.y, "psi": state.psi, "cell": list(state.cell)}
 
+    def record(self) -> dict[str, Any]:
+        """The flight as flown, JSON-friendly: its trajectory (system time, x, y, psi, roll),
+        when it left the map and what the on-board plan guard did."""
+        flight = self.flight
+        guard = flight.guard
+        return {
+            "trajectory": [[s.time, s.x, s.y, s.psi, s.roll] for s in list(flight.trajectory)],
+            "left_map_at": flight.left_map_at,
+            "guard": None if guard is None else dict(vars(guard.counts)),
+        }
+
 
 def _simulation(sensor: Sensor) -> Simulation:
     sim = sensor.context.sim

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 EXIT_USAGE = 2
 EXIT_ERROR = 1
@@ -31,6 +32,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--duration", type=float, default=None, metavar="S", help="stop after S seconds"
     )
     uav.add_argument("--check", action="store_true", help="validate the config and exit")
+    uav.add_argument(
+        "--clock",
+        type=Path,
+        metavar="FILE",
+        help="run on the simulated clock shared through FILE (written by `uavmesh mission "
+        "--processes`); the node starts once FILE exists",
+    )
+    uav.add_argument(
+        "--status",
+        type=Path,
+        metavar="FILE",
+        help="keep a JSON status of the node in FILE (position, transmit backlog; at exit the "
+        "flight flown and the plans received)",
+    )
     uav.set_defaults(handler=run_uav)
 
     new = subparsers.add_parser(
@@ -74,11 +89,13 @@ def run_uav(args: argparse.Namespace) -> int:
     import signal
     import threading
 
+    from uavmesh.clockshare import ClockFollower
     from uavmesh.errors import UavmeshError
     from uavmesh.sim import SIMULATOR  # the wiring may reach up: ``[sim]`` runs the simulator
     from uavmesh.uav.config import load_config
     from uavmesh.uav.errors import UavConfigError
     from uavmesh.uav.node import UavNode, open_radio
+    from uavmesh.uav.status import StatusWriter, write_status
 
     try:
         config = load_config(args.config, SIMULATOR.sensor_kinds)
@@ -98,10 +115,24 @@ def run_uav(args: argparse.Namespace) -> int:
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node: UavNode | None = None
+    status: StatusWriter | None = None
+    follower: ClockFollower | None = None
     try:
         transport = open_radio(config)
-        node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR)
+        if args.clock is not None:
+            if args.status is not None:
+                write_status(args.status, {"hostname": config.hostname, "phase": "ready"})
+            if not _wait_for(args.clock, stop):
+                return 0
+            follower = ClockFollower(args.clock)
+        clock = follower.start() if follower is not None else None
+        node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR,
+                       clock=clock)
+        if args.status is not None:
+            status = StatusWriter(node, args.status)
         node.start()
+        if status is not None:
+            status.start()
         stop.wait(args.duration)
         return 0
     except UavmeshError as exc:
@@ -110,9 +141,21 @@ def run_uav(args: argparse.Namespace) -> int:
     finally:
         if node is not None:
             node.stop()
+            if status is not None:
+                status.finish()
             print(json.dumps(node.stats()), flush=True)
+        if follower is not None:
+            follower.stop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _wait_for(path: Path, stop: Any) -> bool:
+    """Wait until ``path`` exists; False when stopped first."""
+    while not path.exists():
+        if stop.wait(0.02):
+            return False
+    return True
 
 
 def run_new_sensor(args: argparse.Namespace) -> int:

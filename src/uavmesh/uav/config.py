@@ -97,6 +97,12 @@ class SimConfig(_Strict):
     loiter_roll_deg: float = Field(default=20.0, ge=-40.0, le=40.0)
     """Roll held when no plan is active (a fixed loiter)."""
     map_size: tuple[int, int] = (100, 50)
+    guard_preset: str | None = None
+    """A planner preset's name: without a plan fly that preset's geofenced loiter (instead of
+    the fixed roll), and vet every uplinked plan on board against the map (as a mission's
+    fleet does); None: neither."""
+    stale_plan_s: float | None = Field(default=None, gt=0)
+    """With ``guard_preset``: drop a plan whose start passed more than this long ago."""
 
     @field_validator("map_size")
     @classmethod

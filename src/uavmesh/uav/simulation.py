@@ -25,6 +25,10 @@ class NodeSimulation(Protocol):
         """Its state, JSON-friendly, for :meth:`UavNode.stats`."""
         ...
 
+    def record(self) -> dict[str, Any]:
+        """What it flew, JSON-friendly (a status file's final record)."""
+        ...
+
 
 class Simulator(Protocol):
     """What a node needs to run simulated: sensor kinds and a simulation per node."""
