@@ -6,6 +6,12 @@ on an idle machine and with two busy-loop processes beside it, runs the mission 
 (the baseline, measured in the same run). Prints one JSON object per mission: speed
 achieved, wall time, uplink delay p50/p95 (worst aircraft), plans applied, aircraft that left
 the map. ``--quick``: 3 UAVs, 40 simulated s, paced and fixed, idle and loaded.
+
+Each mission runs with the fleet in the mission's process and as processes (``--processes``:
+``uavmesh mesh`` and one ``uavmesh uav`` per aircraft), the ``fleet`` column; ``--fleet``
+picks one. ``total_wall_s`` includes the start-up (the processes' imports) and the report.
+``--targets``: the issue's targets instead, idle, in both fleets: 3 UAVs for 300 simulated s
+as fast as the machine keeps up (``--speed max``), and 10 UAVs at ``--realtime``.
 """
 
 from __future__ import annotations
@@ -15,12 +21,13 @@ import json
 import logging
 import multiprocessing as mp
 import tempfile
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.config import MAX_SPEED, MissionConfig
 from uavmesh.mission.runner import Mission
 
 
@@ -43,17 +50,25 @@ def busy_loops(n: int) -> Iterator[None]:
             p.join()
 
 
-def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int) -> dict[str, Any]:
+FLEETS = {"in-process": False, "processes": True}
+
+
+def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int,
+        processes: bool = False, realtime: bool = False) -> dict[str, Any]:
+    started = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="uavmesh-bench-mission-") as tmp:
         config = MissionConfig(uavs=uavs, duration_s=duration, speed=speed, seed=seed,
-                               out_dir=Path(tmp) / "run", view="off", paced=paced)
+                               out_dir=Path(tmp) / "run", view="off", paced=paced,
+                               processes=processes, realtime=realtime)
         result = Mission(config).run()
+    total = time.monotonic() - started
     summary = result.summary()
     per_uav = summary["per_uav"].values()
     p50 = [u["delay_median"] for u in per_uav if u["delay_median"] is not None]
     p95 = [u["delay_p95"] for u in per_uav if u["delay_p95"] is not None]
     return {
         "speed_achieved": round(result.speed_achieved or 0.0, 2), "wall_s": round(result.wall_s, 1),
+        "total_wall_s": round(total, 1),
         "delay_p50_s": round(max(p50), 2) if p50 else None,
         "delay_p95_s": round(max(p95), 2) if p95 else None,
         "plans_sent": summary["plans"]["sent"], "plans_applied": summary["plans"]["applied"],
@@ -68,19 +83,38 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=120.0)
     parser.add_argument("--speed", type=float, default=5.0)
     parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--fleet", choices=(*FLEETS, "both"), default="both")
+    parser.add_argument("--targets", action="store_true",
+                        help="3 UAVs 300 s at --speed max, 10 UAVs at --realtime (idle)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
-    fleets = (3,) if args.quick else (3, 10)
+    fleets = list(FLEETS) if args.fleet == "both" else [args.fleet]
+    if args.targets:
+        targets(fleets, args.duration, args.seed)
+        return
+    sizes = (3,) if args.quick else (3, 10)
     duration = 40.0 if args.quick else args.duration
     for load in (0, 2):
-        for uavs in fleets:
+        for uavs in sizes:
             for paced in (True, False):
-                with busy_loops(load):
-                    row = fly(uavs, duration, args.speed, paced, args.seed)
-                print(json.dumps({"bench": "mission", "uavs": uavs, "duration_s": duration,
-                                  "speed": args.speed, "busy_loops": load,
-                                  "clock": "paced" if paced else "fixed (baseline)", **row}),
-                      flush=True)
+                for fleet in fleets:
+                    with busy_loops(load):
+                        row = fly(uavs, duration, args.speed, paced, args.seed, FLEETS[fleet])
+                    print(json.dumps({"bench": "mission", "uavs": uavs, "duration_s": duration,
+                                      "speed": args.speed, "busy_loops": load, "fleet": fleet,
+                                      "clock": "paced" if paced else "fixed (baseline)", **row}),
+                          flush=True)
+
+
+def targets(fleets: list[str], realtime_duration: float, seed: int) -> None:
+    """The issue's idle targets, each fleet in turn (same run)."""
+    runs = [(3, 300.0, MAX_SPEED, False), (10, realtime_duration, 1.0, True)]
+    for uavs, duration, speed, realtime in runs:
+        for fleet in fleets:
+            row = fly(uavs, duration, speed, True, seed, FLEETS[fleet], realtime=realtime)
+            print(json.dumps({"bench": "mission-targets", "uavs": uavs, "duration_s": duration,
+                              "speed": "realtime" if realtime else "max", "fleet": fleet,
+                              **row}), flush=True)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,9 @@ import uavmesh
 
 PACKAGE_ROOT = Path(uavmesh.__file__).parent
 
-BOTTOM = frozenset({"uavmesh", "_exports", "errors", "msgs", "timescale", "clock"})
+BOTTOM = frozenset(
+    {"uavmesh", "_exports", "errors", "msgs", "timescale", "clock", "clockshare"}
+)
 """Importable from everywhere (``uavmesh`` is the package root: ``__version__``)."""
 
 SITS_ON: dict[str, frozenset[str]] = {
@@ -85,7 +87,7 @@ def imported_modules(path: Path, root: Path = PACKAGE_ROOT) -> list[tuple[int, s
 def violations(path: Path, root: Path = PACKAGE_ROOT) -> list[str]:
     """The imports of ``path`` that reach above its package."""
     rel = path.relative_to(root)
-    if path.name == "cli.py":
+    if path.name in ("cli.py", "__main__.py"):
         return []  # the wiring: it composes the layers
     package = rel.parts[0].removesuffix(".py") if rel.parts[0] != "__init__.py" else "uavmesh"
     if package not in BOTTOM and package not in SITS_ON:
