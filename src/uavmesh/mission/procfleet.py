@@ -91,7 +91,11 @@ class ProcessFleet:
         self._status: dict[str, dict[str, Any]] = {}
         self._states: dict[str, FlightState] = {}
         self._stopping = False
-        self.ports = self._start_mesh()
+        try:
+            self.ports = self._start_mesh()
+        except BaseException:
+            self.close()
+            raise
         self.ground = self.ports[GROUND]
 
     # -- processes -------------------------------------------------------------------------------
