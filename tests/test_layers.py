@@ -28,7 +28,8 @@ SITS_ON: dict[str, frozenset[str]] = {
     "world": frozenset(),
     "plan": frozenset({"world"}),
     "sim": frozenset({"plan", "uav"}),
-    "mission": frozenset({"sim", "ground"}),
+    "dashboard": frozenset({"ground"}),  # live views: the store and the feed, no mission
+    "mission": frozenset({"sim", "ground", "dashboard"}),
     "web": frozenset({"ground", "mission"}),
 }
 """Each package and the packages directly below it."""
@@ -106,6 +107,7 @@ def test_the_table_keeps_the_on_board_runtime_off_the_simulation() -> None:
     assert {"uav", "plan", "world", "radio"} <= may_import("sim")
     assert "sim" not in may_import("plan") and "mission" not in may_import("sim")
     assert "uav" not in may_import("ground") and "web" not in may_import("mission")
+    assert "mission" not in may_import("dashboard") and "dashboard" not in may_import("ground")
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE_ROOT)))
