@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "uavmesh.plan.cli",
     "uavmesh.plan.train_cli",
     "uavmesh.mission.cli",
+    "uavmesh.dashboard.cli",
 )
 
 EXIT_USAGE = 2

@@ -120,6 +120,17 @@ def live_views(args: argparse.Namespace, *, db_url: str | None, store: Any = Non
         yield Fanout(sinks)
 
 
+@contextmanager
+def follow_store(args: argparse.Namespace, store: Any) -> Iterator[Fanout | None]:
+    """:func:`live_views` fed by ``store``'s live feed (what ``uavmesh ground`` runs)."""
+    with live_views(args, db_url=None, store=store) as sink:
+        if sink is None:
+            yield None
+            return
+        with store.feed.subscribe(sink.on_row):
+            yield sink
+
+
 def run_dashboard(args: argparse.Namespace) -> int:
     from uavmesh.dashboard.address import parse_listen
     from uavmesh.dashboard.errors import ListenAddressError

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from uavmesh.dashboard.address import ListenAddress
@@ -85,6 +85,9 @@ class FoxgloveBridge:
             channel = self._channel(row, fields)
         channel.log({"t": row.t, "delay": row.delay, "seq": row.seq, **fields},
                     log_time=_nanoseconds(row.t))
+
+    def set_clock(self, now: Callable[[], float]) -> None:
+        """Messages carry their sample's time; no clock needed."""
 
     def set_map(self, grid: MapGrid) -> None:
         """Nothing to send: Foxglove draws the belief image as it is."""

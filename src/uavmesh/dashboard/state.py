@@ -62,6 +62,8 @@ class LiveSink(Protocol):
 
     def on_row(self, row: Row) -> None: ...
 
+    def set_clock(self, now: Callable[[], float]) -> None: ...
+
     def set_map(self, grid: MapGrid) -> None: ...
 
     def set_belief(self, confidence: Any) -> None: ...
@@ -85,6 +87,10 @@ class Fanout:
     def on_row(self, row: Row) -> None:
         for sink in self.sinks:
             sink.on_row(row)
+
+    def set_clock(self, now: Callable[[], float]) -> None:
+        for sink in self.sinks:
+            sink.set_clock(now)
 
     def set_map(self, grid: MapGrid) -> None:
         for sink in self.sinks:
@@ -206,6 +212,10 @@ class LiveState:
         if track:
             x, y = track[-1]
             self._gas.append((x, y, ppm))
+
+    def set_clock(self, now: Callable[[], float]) -> None:
+        """Where "last seen" counts from (a mission's clock runs faster than the wall's)."""
+        self.now = now
 
     def set_map(self, grid: MapGrid) -> None:
         with self._lock:

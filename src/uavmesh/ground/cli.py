@@ -35,6 +35,8 @@ def _msg_path_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _register_ground(subparsers: argparse._SubParsersAction) -> None:
+    from uavmesh.dashboard.cli import add_live_options
+
     parser = subparsers.add_parser(
         "ground", help="run the ground station (live from the radio, or replay a capture)",
         description="Receive frames from the mesh, decode them and store one row per sample. "
@@ -49,6 +51,7 @@ def _register_ground(subparsers: argparse._SubParsersAction) -> None:
                         help="radio payload limit of the capture's radios (replay; default 256)")
     _msg_path_option(parser)
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    add_live_options(parser)
     parser.set_defaults(handler=run_ground)
 
 
@@ -108,6 +111,8 @@ def _usage_error(command: str, message: str) -> int:
 
 
 def run_ground(args: argparse.Namespace) -> int:
+    from uavmesh.dashboard.cli import check_live_options, follow_store
+    from uavmesh.dashboard.errors import ListenAddressError
     from uavmesh.ground.errors import GroundConfigError
     from uavmesh.ground.runner import run_live, run_replay
 
@@ -116,7 +121,10 @@ def run_ground(args: argparse.Namespace) -> int:
             return run_replay(args)
         if args.config is None:
             return _usage_error("ground", "give --config ground.toml (live) or --replay CAPTURE")
-        return run_live(args)
+        check_live_options(args)
+        return run_live(args, views=lambda store: follow_store(args, store))
+    except ListenAddressError as exc:
+        return _usage_error("ground", str(exc))
     except GroundConfigError as exc:
         where = f"{args.config}: " if args.config is not None else ""
         return _usage_error("ground", f"{where}{exc}")

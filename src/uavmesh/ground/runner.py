@@ -7,8 +7,8 @@ import logging
 import signal
 import sys
 import threading
-from collections.abc import Iterator
-from contextlib import closing, contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, closing, contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -82,8 +82,10 @@ def _stop_on_signals() -> Iterator[threading.Event]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def run_live(args: argparse.Namespace) -> int:
-    """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM."""
+def run_live(args: argparse.Namespace,
+             views: Callable[[Store], AbstractContextManager[Any]] | None = None) -> int:
+    """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM; ``views``
+    (the live dashboard, Foxglove) follow the store while the station runs."""
     from uavmesh.ground.station import GroundStation
     from uavmesh.radio import open_transport
 
@@ -97,7 +99,8 @@ def run_live(args: argparse.Namespace) -> int:
             GroundStation(
                 transport, store, typestore, signer=signer, capture=capture, to_gps=unix_to_gps
             ) as station, \
-            _stop_on_signals() as stop:
+            _stop_on_signals() as stop, \
+            (views(store) if views is not None else nullcontext()):
         log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,
                  store.url, capture or "off")
         _status_loop(station, stop, quiet=args.quiet)

@@ -58,6 +58,7 @@ def _non_negative_float(text: str) -> float:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from uavmesh.dashboard.cli import add_live_options
     from uavmesh.plan.registry import policy_names
 
     p = subparsers.add_parser(
@@ -93,6 +94,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ground-distance", type=_non_negative_float, default=2000.0, metavar="M",
                    help="metres from the map's south edge to the ground station (default 2000)")
     p.add_argument("--quiet", action="store_true", help="no live view")
+    add_live_options(p)
     p.set_defaults(handler=run_mission_command)
 
 
@@ -117,6 +119,8 @@ def build_config(args: argparse.Namespace, out: Path) -> MissionConfig:
 
 
 def run_mission_command(args: argparse.Namespace) -> int:
+    from uavmesh.dashboard.cli import check_live_options, live_views
+    from uavmesh.dashboard.errors import ListenAddressError
     from uavmesh.mission.errors import MissionConfigError
     from uavmesh.mission.outdir import check_db, check_out_dir, default_out_dir
     from uavmesh.mission.runner import run_mission
@@ -128,10 +132,12 @@ def run_mission_command(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         config = build_config(args, out)
-    except MissionConfigError as exc:
+        check_live_options(args)
+    except (MissionConfigError, ListenAddressError) as exc:
         _error(exc)
         return EXIT_USAGE
-    result = run_mission(config)
+    with live_views(args, db_url=config.db) as sink:
+        result = run_mission(config, live=sink)
     rmse = "-" if result.wind_rmse is None else f"{result.wind_rmse:.3f} cells/s"
     print(f"information gain {100 * result.information_gain:.1f} %  wind RMSE {rmse}  "
           f"wall {result.wall_s:.1f} s  rounds {result.rounds}")

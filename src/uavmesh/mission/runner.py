@@ -35,6 +35,8 @@ from uavmesh.clock import ScaledClock
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionConfigError, MissionError
 from uavmesh.mission.fleet import BAUD, EmulatedFleet, OnboardPlans
+from uavmesh.dashboard import LiveSink
+from uavmesh.mission.live import LivePublisher
 from uavmesh.mission.loop import PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
 from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
@@ -97,9 +99,13 @@ class _Live:
 class Mission:
     """One mission (see the module docstring); :meth:`run` returns its result."""
 
-    def __init__(self, config: MissionConfig, *, stream: TextIO | None = None) -> None:
+    def __init__(self, config: MissionConfig, *, stream: TextIO | None = None,
+                 live: LiveSink | None = None) -> None:
         self.config = config
         self.view = LiveView(stream, config.view)
+        self.live_sink = live
+        """Where the dashboard / Foxglove get the mission's picture (None: nowhere)."""
+        self._publisher: LivePublisher | None = None
         self._stop = threading.Event()
         self.live: _Live | None = None
         """The running parts, kept after the run for inspection (tests, notebooks)."""
@@ -180,6 +186,9 @@ class Mission:
         self.live = live
         live.subscriptions = [store.feed.subscribe(monitor.on_row),
                               store.feed.subscribe(loop.on_row)]
+        if self.live_sink is not None:
+            self._publisher = LivePublisher(self.live_sink, picture, loop, clock, gps0)
+            live.subscriptions.append(self._publisher.start(store))
         self._write_configs(fleet)
         station.start()
         fleet.start()
@@ -228,7 +237,9 @@ class Mission:
             if live.loop.error is not None:
                 log.error("the planner failed (%s): ending the mission", live.loop.error)
                 return
-            self.view.show(self._view_state(live, states))
+            view_state = self._view_state(live, states)
+            self.view.show(view_state)
+            self._publish(view_state)
             live.pacer.update()
             live.clock.sleep_until(now + dt, self._stop)
 
@@ -275,7 +286,9 @@ class Mission:
         result.warnings = keep_up_warnings(result.uavs, self.config.speed)
         for warning in result.warnings:
             log.warning("%s", warning)
-        self.view.final(self._view_state(live, live.states))
+        final = self._view_state(live, live.states)
+        self.view.final(final)
+        self._publish(final, plume=plume)
         data = self._report_data(live, world, end, plume, links)
         result.files = write_report(result, data, live.store)
         result.files["summary"] = self.config.out_dir / "summary.json"
@@ -330,6 +343,18 @@ class Mission:
                           live.picture.gas_array(), plume, live.loop.history, links)
 
     # -- the live view ---------------------------------------------------------------------------
+
+    def _publish(self, s: ViewState, plume: PlumeEstimate | None = None) -> None:
+        if self._publisher is None:
+            return
+        progress = {"t": s.t, "duration": s.duration, "rounds": s.rounds, "speed": s.speed,
+                    "information_gain": s.information_gain, "wind_rmse": s.wind_rmse,
+                    "entropy_removed": s.entropy_removed}
+        self._publisher.tick({line.uav: line.status for line in s.fleet}, progress,
+                             force=plume is not None)
+        if plume is not None:
+            self._publisher.sink.set_plume({"source": [float(v) for v in plume.source],
+                                            "rate_g_s": plume.rate_g_s})
 
     def _view_state(self, live: _Live, states: dict[str, Any]) -> ViewState:
         gps = unix_to_gps(live.clock.now())
@@ -394,9 +419,10 @@ def _plume_summary(plume: PlumeEstimate | None, world: MissionWorld) -> dict[str
     }
 
 
-def run_mission(config: MissionConfig, *, stream: TextIO | None = None) -> MissionResult:
-    """Run one mission (see :class:`Mission`)."""
-    return Mission(config, stream=stream).run()
+def run_mission(config: MissionConfig, *, stream: TextIO | None = None,
+                live: LiveSink | None = None) -> MissionResult:
+    """Run one mission (see :class:`Mission`); ``live`` gets its picture as it flies."""
+    return Mission(config, stream=stream, live=live).run()
 
 
 def _guard(node: Any) -> GuardCounts:
