@@ -7,6 +7,7 @@ The token comes in the ``Authorization: Bearer`` or ``X-Uavmesh-Token`` header, 
 from __future__ import annotations
 
 import hmac
+from collections.abc import MutableMapping
 from http.cookies import SimpleCookie
 from typing import Any
 from urllib.parse import parse_qs
@@ -64,7 +65,7 @@ class TokenMiddleware:
     def _setting_cookie(self, send: Send) -> Send:
         value = f"{COOKIE}={self._token.decode()}; HttpOnly; SameSite=Strict; Path=/"
 
-        async def wrapped(message: dict[str, Any]) -> None:
+        async def wrapped(message: MutableMapping[str, Any]) -> None:
             if message["type"] == "http.response.start":
                 message = dict(message)
                 message["headers"] = [*message.get("headers", []),

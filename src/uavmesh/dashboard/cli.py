@@ -132,7 +132,7 @@ def follow_store(args: argparse.Namespace, store: Any) -> Iterator[Fanout | None
 
 
 def run_dashboard(args: argparse.Namespace) -> int:
-    from uavmesh.dashboard.address import parse_listen
+    from uavmesh.dashboard.address import check_token, parse_listen
     from uavmesh.dashboard.errors import ListenAddressError
     from uavmesh.dashboard.server import Dashboard
     from uavmesh.dashboard.state import LiveState
@@ -142,6 +142,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     try:
         address = parse_listen(args.listen, option="--listen")
         token = read_token(args)
+        check_token(address, token, option="--listen")
         store = open_store(args.db, create=False)
     except (ListenAddressError, StoreUrlError) as exc:
         print(f"uavmesh dashboard: error: {exc}", file=sys.stderr)
@@ -152,12 +153,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
         state = LiveState(now=lambda: end)
         for row in rows:
             state.on_row(row)
-        try:
-            dashboard = Dashboard(address, store=store, token=token, state=state)
-        except ListenAddressError as exc:
-            print(f"uavmesh dashboard: error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        with dashboard:
+        with Dashboard(address, store=store, token=token, state=state) as dashboard:
             print(f"dashboard of {store.url} ({len(rows)} rows): {dashboard.url}", flush=True)
             _serve_until_stopped()
     return 0

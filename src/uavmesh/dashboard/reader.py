@@ -6,6 +6,7 @@ starts), so its reads never queue behind the station's writes on the writer's co
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from typing import Any
@@ -89,8 +90,6 @@ class StoreReader:
     def close(self) -> None:
         with self._lock:
             if self._owned and self._store is not None:
-                try:
+                with contextlib.suppress(StoreError):  # closing: nothing left to lose
                     self._store.close()
-                except StoreError:
-                    pass
                 self._store = None

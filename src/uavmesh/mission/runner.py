@@ -32,10 +32,10 @@ from typing import Any, TextIO
 import numpy as np
 
 from uavmesh.clock import ScaledClock
+from uavmesh.dashboard import LiveSink
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.errors import MissionConfigError, MissionError
 from uavmesh.mission.fleet import BAUD, EmulatedFleet, OnboardPlans
-from uavmesh.dashboard import LiveSink
 from uavmesh.mission.live import LivePublisher
 from uavmesh.mission.loop import PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink

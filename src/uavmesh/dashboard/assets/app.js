@@ -31,6 +31,10 @@
 
   function drawMap() {
     const canvas = document.getElementById("map");
+    if (live.grid) {  // the canvas takes the map's shape
+      const height = Math.round(canvas.width * live.grid.height / live.grid.width);
+      if (canvas.height !== height) canvas.height = height;
+    }
     const g = canvas.getContext("2d");
     const [x0, y0, x1, y1] = extent();
     const s = Math.min(canvas.width / (x1 - x0), canvas.height / (y1 - y0));
@@ -116,6 +120,7 @@
 
   function drawProgress() {
     const p = live.progress, parts = [];
+    probe.progress = p;
     if (p.t !== undefined && p.t !== null) parts.push(`t ${fmt(p.t, 0)} s`);
     if (p.rounds !== undefined && p.rounds !== null) parts.push(`rounds ${p.rounds}`);
     if (p.information_gain !== undefined && p.information_gain !== null) parts.push(`information gain ${fmt(100 * p.information_gain, 1)} %`);
@@ -165,6 +170,10 @@
     const pick = document.getElementById("series-stream"), keep = pick.value;
     pick.replaceChildren(...streams.map((s) => new Option(`${s.uav} ${s.topic}`, `${s.uav}|${s.topic}`)));
     if (keep && streams.some((s) => `${s.uav}|${s.topic}` === keep)) pick.value = keep;
+    else {  // first choice: a gas stream, the mission's point
+      const gas = streams.find((s) => s.fields.includes("ppm"));
+      if (gas) pick.value = `${gas.uav}|${gas.topic}`;
+    }
     if (pick.value !== keep) fillFields();
   }
 
@@ -173,6 +182,7 @@
     const s = streams.find((x) => `${x.uav}|${x.topic}` === key);
     const pick = document.getElementById("series-field");
     pick.replaceChildren(...(s ? s.fields : []).map((f) => new Option(f, f)));
+    if (s && s.fields.includes("ppm")) pick.value = "ppm";
     loadSeries();
   }
 
