@@ -75,3 +75,19 @@ def test_a_sample_stored_after_the_page_opened_shows_within_a_second(
         ".data); }")
     assert pixel[:3] == [255, 107, 107]
     assert errors == []
+
+
+def test_with_a_token_the_page_opens_once_by_query_then_by_cookie(
+        store: Store, samples: Samples, page: tuple[Any, list[str]]) -> None:
+    from uavmesh.dashboard import ListenAddress
+
+    browser_page, errors = page
+    with Dashboard(ListenAddress("127.0.0.1", 0), store=store, token="tok") as board, \
+            store.feed.subscribe(board.state.on_row):
+        assert browser_page.goto(board.url).status == 401
+        assert browser_page.goto(board.url + "?token=tok").status == 200
+        browser_page.wait_for_function("window.uavmesh.updates > 0", timeout=10_000)
+        store.write([samples.pth_sample("uav1", T0)])  # over the WebSocket, by cookie
+        browser_page.wait_for_function(
+            "document.querySelector(\"#fleet tr[data-uav='uav1']\") !== null", timeout=2_000)
+    assert [e for e in errors if "401" not in e] == []

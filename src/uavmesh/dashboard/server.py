@@ -23,6 +23,8 @@ from uavmesh.dashboard.state import LiveState
 log = logging.getLogger(__name__)
 
 START_TIMEOUT_S = 10.0
+GRACEFUL_S = 2
+"""Seconds open connections (a browser's WebSocket) get to close when the server stops."""
 
 
 class WebServer:
@@ -31,10 +33,12 @@ class WebServer:
     def __init__(self, app: Any, address: ListenAddress) -> None:
         self.address = address
         config = uvicorn.Config(app, host=address.host, port=address.port, log_level="warning",
-                                lifespan="off", access_log=False, ws="websockets-sansio")
+                                lifespan="off", access_log=False, ws="websockets-sansio",
+                                timeout_graceful_shutdown=GRACEFUL_S)
         self._server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
         self.port = address.port
+        self.failed = False
 
     def start(self) -> WebServer:
         self._thread = threading.Thread(target=self._run, name="dashboard-http", daemon=True)
@@ -50,7 +54,10 @@ class WebServer:
         return self
 
     def _run(self) -> None:
-        asyncio.run(self._server.serve())
+        try:
+            asyncio.run(self._server.serve())
+        except SystemExit:  # uvicorn's answer to a port it cannot bind (it logged why)
+            self.failed = True
 
     def close(self, timeout: float = 5.0) -> None:
         self._server.should_exit = True

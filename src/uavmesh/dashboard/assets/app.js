@@ -52,9 +52,9 @@
     let top = 1e-9;
     for (const [, , ppm] of live.gas) top = Math.max(top, ppm);
     for (const [x, y, ppm] of live.gas) {
-      const a = Math.min(1, ppm / top);
-      g.fillStyle = `rgba(255, ${Math.round(255 * (1 - a))}, 255, ${0.25 + 0.75 * a})`;
-      g.fillRect(px(x) - 1.5, py(y) - 1.5, 3, 3);
+      const a = Math.min(1, Math.max(0, ppm) / top), r = 1.5 + 3 * a;
+      g.fillStyle = `rgba(230, 0, 200, ${0.35 + 0.65 * a})`;
+      g.fillRect(px(x) - r, py(y) - r, 2 * r, 2 * r);
     }
     if (live.plume && live.plume.source) {
       const [sx, sy] = live.plume.source;
@@ -163,14 +163,16 @@
     drawPlot();
   }
 
-  let streams = [], streamsLoading = false;
+  let streams = [], streamsLoading = false, userPicked = false;
+  const gasFirst = () => streams.some((s) => s.fields.includes("ppm"));
   async function loadStreams() {
     streamsLoading = true;
     try { streams = await (await fetch("api/streams")).json(); } finally { streamsLoading = false; }
     const pick = document.getElementById("series-stream"), keep = pick.value;
     pick.replaceChildren(...streams.map((s) => new Option(`${s.uav} ${s.topic}`, `${s.uav}|${s.topic}`)));
-    if (keep && streams.some((s) => `${s.uav}|${s.topic}` === keep)) pick.value = keep;
-    else {  // first choice: a gas stream, the mission's point
+    if (keep && (userPicked || !gasFirst()) && streams.some((s) => `${s.uav}|${s.topic}` === keep)) {
+      pick.value = keep;
+    } else {  // until the operator picks: a gas stream, the mission's point
       const gas = streams.find((s) => s.fields.includes("ppm"));
       if (gas) pick.value = `${gas.uav}|${gas.topic}`;
     }
@@ -261,8 +263,8 @@
     try { drawLinks(await (await fetch("api/link-stats")).json()); } catch (e) { /* next time */ }
   }
 
-  document.getElementById("series-stream").addEventListener("change", fillFields);
-  document.getElementById("series-field").addEventListener("change", loadSeries);
+  document.getElementById("series-stream").addEventListener("change", () => { userPicked = true; fillFields(); });
+  document.getElementById("series-field").addEventListener("change", () => { userPicked = true; loadSeries(); });
   drawMap();
   connect();
   loadStreams();
