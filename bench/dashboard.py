@@ -7,7 +7,8 @@
    (at most five updates a second).
 2. ``cpu``: a 3-UAV ``uavmesh mission`` (``--duration`` simulated s at a fixed ``--speed``)
    without the dashboard, with it but no browser, and with one browser following it; the
-   mission process's CPU seconds (user + system; the browser's own CPU not counted).
+   mission process's CPU seconds (user + system; the browser's own CPU not counted), the
+   least of ``--repeat`` interleaved runs each.
    ``--screenshot PATH``: one more (paced) mission with the browser, saving the page at 80 %
    of it.
 
@@ -170,14 +171,20 @@ def mission(browser: Browser | None, args: argparse.Namespace, *, dashboard: boo
 
 
 def cpu(browser: Browser, args: argparse.Namespace) -> None:
-    runs = {"no_dashboard": mission(None, args, dashboard=False),
-            "dashboard_no_browser": mission(None, args, dashboard=True),
-            "dashboard_one_browser": mission(browser, args, dashboard=True)}
-    base = runs["no_dashboard"]["cpu_s"]
-    for name, run in runs.items():
+    """Each configuration ``--repeat`` times, interleaved (the machine's load drifts); the
+    least CPU of each is compared."""
+    configs = {"no_dashboard": (None, False), "dashboard_no_browser": (None, True),
+               "dashboard_one_browser": (browser, True)}
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in configs}
+    for _ in range(args.repeat):
+        for name, (with_browser, dashboard) in configs.items():
+            runs[name].append(mission(with_browser, args, dashboard=dashboard))
+    best = {name: min(r["cpu_s"] for r in done) for name, done in runs.items()}
+    for name, done in runs.items():
         emit(bench="dashboard", result="cpu", run=name, uavs=3, duration_s=args.duration,
-             speed=args.speed, **run,
-             vs_no_dashboard_pct=round(100.0 * (run["cpu_s"] / base - 1.0), 1))
+             speed=args.speed, cpu_s=best[name], cpu_s_runs=[r["cpu_s"] for r in done],
+             wall_s_runs=[r["wall_s"] for r in done], rc=[r["rc"] for r in done],
+             vs_no_dashboard_pct=round(100.0 * (best[name] / best["no_dashboard"] - 1.0), 1))
 
 
 def main() -> int:
@@ -185,6 +192,7 @@ def main() -> int:
     parser.add_argument("--samples", type=int, default=100)
     parser.add_argument("--duration", type=float, default=60.0, help="simulated s")
     parser.add_argument("--speed", type=float, default=5.0)
+    parser.add_argument("--repeat", type=int, default=2, help="missions per configuration")
     parser.add_argument("--screenshot", type=Path, metavar="PNG")
     parser.add_argument("--only", choices=["latency", "cpu", "none"],
                         help="one part (none: only the --screenshot run)")

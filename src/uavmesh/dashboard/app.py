@@ -51,15 +51,19 @@ class _Hub:
     def _on_change(self) -> None:
         loop = self.loop
         if loop is None or self._pending.is_set():
-            return  # a wake-up is already on its way: coalesce
+            return  # the clients are woken already and have not read yet: coalesce
         self._pending.set()
         with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
             loop.call_soon_threadsafe(self._wake)
 
     def _wake(self) -> None:
-        self._pending.clear()
         for event in self.clients:
             event.set()
+
+    def rearm(self) -> None:
+        """A client is about to read the state: the next change wakes the clients again
+        (so the producer's threads cross into the loop at most once per update)."""
+        self._pending.clear()
 
     def close(self) -> None:
         with contextlib.suppress(ValueError):
@@ -79,6 +83,7 @@ async def _follow(ws: WebSocket, hub: _Hub) -> None:
     await ws.send_json(snapshot)
     event = asyncio.Event()
     hub.clients.add(event)
+    hub.rearm()
     try:
         last = 0.0
         while True:
@@ -87,6 +92,7 @@ async def _follow(ws: WebSocket, hub: _Hub) -> None:
             if wait > 0:
                 await asyncio.sleep(wait)
             event.clear()
+            hub.rearm()
             cursor, samples = state.samples_since(cursor)
             now_versions = state.snapshot_versions()
             changed = [k for k, v in now_versions.items() if versions.get(k) != v]

@@ -17,7 +17,7 @@ from uavmesh.ground.output import json_safe
 from uavmesh.ground.stats import link_stats
 from uavmesh.ground.store import Store, open_store, store_file
 
-LINK_STATS_CACHE_S = 1.0
+LINK_STATS_CACHE_S = 5.0
 MAX_SERIES_POINTS = 20_000
 
 
@@ -54,8 +54,8 @@ class StoreReader:
             return self._store
 
     def link_stats(self) -> list[dict[str, Any]]:
-        """The lines of ``uavmesh link-stats --json`` (cached for a second: it reads every
-        row)."""
+        """The lines of ``uavmesh link-stats --json`` (cached for a few seconds: it reads
+        every row)."""
         now = time.monotonic()
         cached = self._stats
         if cached is not None and now - cached[0] < LINK_STATS_CACHE_S:

@@ -270,8 +270,12 @@ class LiveState:
     def samples_since(self, cursor: int) -> tuple[int, list[dict[str, Any]]]:
         """The samples after ``cursor`` still held, and the new cursor."""
         with self._lock:
-            new = [s for i, s in self._samples if i > cursor]
-            last = self._samples[-1][0] if self._samples else cursor
+            if not self._samples:
+                return cursor, []
+            last = self._samples[-1][0]
+            count = min(max(last - cursor, 0), len(self._samples))  # the ids run 1, 2, 3...
+            new = [s for _i, s in itertools.islice(reversed(self._samples), count)]
+        new.reverse()
         return max(last, cursor), new
 
     def cursor(self) -> int:

@@ -269,5 +269,5 @@
   connect();
   loadStreams();
   refreshLinks();
-  setInterval(refreshLinks, 5000);
+  setInterval(refreshLinks, 10000);  // it reads every stored row: not too often
 })();
