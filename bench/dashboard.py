@@ -5,9 +5,10 @@
    stamped by the radio) to its appearance in the page (headless chromium), median and p95.
    This includes the station's batched commit (at most 50 ms) and the WebSocket's rate limit
    (at most five updates a second).
-2. ``cpu``: a 3-UAV ``uavmesh mission`` (``--duration`` simulated s at a fixed ``--speed``)
-   without the dashboard, with it but no browser, and with one browser following it; the
-   mission process's CPU seconds (user + system; the browser's own CPU not counted), the
+2. ``cpu``: a 3-UAV mission (``--duration`` simulated s at a fixed ``--speed``), run in
+   this process without the dashboard, with it but no browser, and with one browser
+   following it; the process's CPU seconds (user + system) while the fleet flies (start-up
+   and report left out: they swamp the difference; the browser's own CPU not counted), the
    least of ``--repeat`` interleaved runs each.
    ``--screenshot PATH``: one more (paced) mission with the browser, saving the page at 80 %
    of it.
@@ -170,6 +171,62 @@ def mission(browser: Browser | None, args: argparse.Namespace, *, dashboard: boo
             "rc": child.returncode}
 
 
+def flight_cpu(browser: Browser | None, args: argparse.Namespace, *,
+               dashboard: bool) -> dict[str, Any]:
+    """One mission in this process; the process's CPU seconds while the fleet flies (from
+    the mission's start to the end of its simulated time: no start-up, no report)."""
+    from uavmesh.mission.config import MissionConfig
+    from uavmesh.mission.runner import Mission
+
+    out = Path(tempfile.mkdtemp(prefix="uavmesh-dash-bench-")) / "m"
+    config = MissionConfig(uavs=3, duration_s=args.duration, speed=args.speed, paced=False,
+                           policy="lawnmower", out_dir=out, view="off")
+    board = Dashboard(parse_listen("127.0.0.1:0"), db_url=config.db).start() if dashboard else None
+    page = None
+    if board is not None and browser is not None:
+        page = browser.new_page(viewport={"width": 1500, "height": 900})
+        page.goto(board.url)
+    mission = Mission(config, live=None if board is None else board.state)
+    runner = threading.Thread(target=mission.run, name="bench-mission")
+    runner.start()
+    while mission.live is None and runner.is_alive():
+        time.sleep(0.02)
+    live = mission.live
+    assert live is not None
+    cpu0, wall0 = time.process_time(), time.monotonic()
+    server_cpu0 = None if board is None else board.server.thread_cpu_s()
+    while runner.is_alive() and unix_to_gps(live.clock.now()) - live.gps0 < args.duration:
+        time.sleep(0.02)
+    cpu1, wall1 = time.process_time(), time.monotonic()
+    server_cpu = None if board is None else board.server.thread_cpu_s()
+    runner.join()
+    if page is not None:
+        page.close()
+    if board is not None:
+        board.close()
+    result = {"cpu_s": round(cpu1 - cpu0, 2), "wall_s": round(wall1 - wall0, 2)}
+    if server_cpu is not None:
+        result["server_thread_cpu_s"] = round(server_cpu - server_cpu0, 3)
+    return result
+
+
+def on_row_cost() -> None:
+    """What the live state costs the station's commit thread per row (a NavSatFix row)."""
+    from uavmesh.dashboard import LiveState
+    from uavmesh.ground.schema import Row, Sample
+
+    layout = compile_layout(load_typestore(), "sensor_msgs/msg/NavSatFix", 256)
+    state = LiveState()
+    rows = [Row.from_sample(Sample(layout, "uav1", "gps/fix", 1e9 + i, 1e9 + i + 0.1, i % 256,
+                                   (0, 1, 45.0 + i * 1e-6, 7.0, 100.0, *[0.0] * 9, 0)))
+            for i in range(20_000)]
+    start = time.process_time()
+    for row in rows:
+        state.on_row(row)
+    per_row = (time.process_time() - start) / len(rows)
+    emit(bench="dashboard", result="on_row_cost", us_per_row=round(per_row * 1e6, 1))
+
+
 def cpu(browser: Browser, args: argparse.Namespace) -> None:
     """Each configuration ``--repeat`` times, interleaved (the machine's load drifts); the
     least CPU of each is compared."""
@@ -178,12 +235,13 @@ def cpu(browser: Browser, args: argparse.Namespace) -> None:
     runs: dict[str, list[dict[str, Any]]] = {name: [] for name in configs}
     for _ in range(args.repeat):
         for name, (with_browser, dashboard) in configs.items():
-            runs[name].append(mission(with_browser, args, dashboard=dashboard))
+            runs[name].append(flight_cpu(with_browser, args, dashboard=dashboard))
     best = {name: min(r["cpu_s"] for r in done) for name, done in runs.items()}
     for name, done in runs.items():
-        emit(bench="dashboard", result="cpu", run=name, uavs=3, duration_s=args.duration,
-             speed=args.speed, cpu_s=best[name], cpu_s_runs=[r["cpu_s"] for r in done],
-             wall_s_runs=[r["wall_s"] for r in done], rc=[r["rc"] for r in done],
+        emit(bench="dashboard", result="flight_cpu", run=name, uavs=3,
+             duration_s=args.duration, speed=args.speed, cpu_s=best[name],
+             cpu_s_runs=[r["cpu_s"] for r in done], wall_s_runs=[r["wall_s"] for r in done],
+             server_thread_cpu_s_runs=[r.get("server_thread_cpu_s") for r in done],
              vs_no_dashboard_pct=round(100.0 * (best[name] / best["no_dashboard"] - 1.0), 1))
 
 
@@ -205,6 +263,7 @@ def main() -> int:
         if args.only in (None, "latency"):
             latency(browser, args.samples)
         if args.only in (None, "cpu"):
+            on_row_cost()
             cpu(browser, args)
         if args.screenshot is not None:
             run = mission(browser, args, dashboard=True, screenshot=args.screenshot)

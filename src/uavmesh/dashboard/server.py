@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import os
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import uvicorn
@@ -58,6 +60,18 @@ class WebServer:
             asyncio.run(self._server.serve())
         except SystemExit:  # uvicorn's answer to a port it cannot bind (it logged why)
             self.failed = True
+
+    def thread_cpu_s(self) -> float | None:
+        """CPU seconds the server's thread has used (Linux ``/proc``; None elsewhere)."""
+        thread = self._thread
+        if thread is None or thread.native_id is None:
+            return None
+        try:
+            fields = Path(f"/proc/self/task/{thread.native_id}/stat").read_text().split()
+        except OSError:
+            return None
+        after_name = fields[fields.index(next(f for f in fields if f.endswith(")"))) + 1:]
+        return (int(after_name[11]) + int(after_name[12])) / os.sysconf("SC_CLK_TCK")
 
     def close(self, timeout: float = 5.0) -> None:
         self._server.should_exit = True
