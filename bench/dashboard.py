@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import struct
 import subprocess
 import sys
@@ -135,7 +136,8 @@ def mission(browser: Browser | None, args: argparse.Namespace, *, dashboard: boo
             screenshot: Path | None = None) -> dict[str, Any]:
     """One mission in a child process; its CPU seconds (and the wall time). The CPU runs fly
     at a fixed speed (the same work per wall second); the screenshot's run is paced."""
-    out = Path(tempfile.mkdtemp(prefix="uavmesh-dash-bench-")) / "m"
+    scratch = tempfile.mkdtemp(prefix="uavmesh-dash-bench-")
+    out = Path(scratch) / "m"
     command = [sys.executable, "-m", "uavmesh.cli", "mission", "--uavs", "3", "--quiet",
                "--duration", str(args.duration), "--speed", str(args.speed),
                "--policy", "lawnmower", "--out", str(out)]
@@ -165,6 +167,7 @@ def mission(browser: Browser | None, args: argparse.Namespace, *, dashboard: boo
     if page is not None:
         page.close()
     after = os.times()
+    shutil.rmtree(scratch, ignore_errors=True)
     cpu = (after.children_user - before.children_user) + (after.children_system
                                                             - before.children_system)
     return {"cpu_s": round(cpu, 2), "wall_s": round(time.monotonic() - start, 2),
@@ -178,7 +181,8 @@ def flight_cpu(browser: Browser | None, args: argparse.Namespace, *,
     from uavmesh.mission.config import MissionConfig
     from uavmesh.mission.runner import Mission
 
-    out = Path(tempfile.mkdtemp(prefix="uavmesh-dash-bench-")) / "m"
+    scratch = tempfile.mkdtemp(prefix="uavmesh-dash-bench-")
+    out = Path(scratch) / "m"
     config = MissionConfig(uavs=3, duration_s=args.duration, speed=args.speed, paced=False,
                            policy="lawnmower", out_dir=out, view="off")
     board = Dashboard(parse_listen("127.0.0.1:0"), db_url=config.db).start() if dashboard else None
@@ -204,6 +208,7 @@ def flight_cpu(browser: Browser | None, args: argparse.Namespace, *,
         page.close()
     if board is not None:
         board.close()
+    shutil.rmtree(scratch, ignore_errors=True)
     result = {"cpu_s": round(cpu1 - cpu0, 2), "wall_s": round(wall1 - wall0, 2)}
     if server_cpu is not None:
         result["server_thread_cpu_s"] = round(server_cpu - server_cpu0, 3)
