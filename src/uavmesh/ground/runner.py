@@ -12,7 +12,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
-from contextlib import closing, contextmanager
+from contextlib import AbstractContextManager, closing, contextmanager, nullcontext
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -103,10 +103,12 @@ def _stop_on_signals() -> Iterator[threading.Event]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None) -> int:
+def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None,
+             views: Callable[[Store], AbstractContextManager[Any]] | None = None) -> int:
     """``uavmesh ground --config ground.toml``: receive until Ctrl-C or SIGTERM.
 
-    With a task (``task_factory``), print its summary as one JSON line on exit.
+    With a task (``task_factory``), print its summary as one JSON line on exit; ``views``
+    (the live dashboard, Foxglove) follow the store while the station runs.
     """
     import json
 
@@ -125,7 +127,8 @@ def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None) 
                 transport, store, typestore, signer=signer, capture=capture, to_gps=unix_to_gps,
                 limits=config.session_limits(),
             ) as station, \
-            _stop_on_signals() as stop:
+            _stop_on_signals() as stop, \
+            (views(store) if views is not None else nullcontext()):
         log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,
                  store.url, capture or "off")
         if task is None:
