@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
 from uavmesh import __version__
-from uavmesh.errors import UavmeshError
+from uavmesh.errors import ConfigError, UavmeshError
 
 # Order is the order of ``uavmesh --help``.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -30,6 +31,8 @@ COMMAND_MODULES: tuple[str, ...] = (
 
 EXIT_USAGE = 2
 EXIT_ERROR = 1
+EXIT_CLOSED_PIPE = 141
+"""What a shell reports for a writer killed by SIGPIPE (``uavmesh query | head``)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command: exit 2 on an operator error (bad option, config or path), 1 when the
+    command failed, with one ``uavmesh <command>: error: ...`` line and no traceback."""
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
@@ -59,12 +64,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     try:
         code: int = args.handler(args)
+    except BrokenPipeError:
+        return _closed_pipe()
+    except ConfigError as exc:
+        return _error(args.command, exc, EXIT_USAGE)
     except UavmeshError as exc:
-        print(f"uavmesh {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
+        return _error(args.command, exc, EXIT_ERROR)
+    except OSError as exc:
+        if exc.filename is None:  # not a path the operator gave: a bug or the system's
+            raise
+        return _error(args.command, f"{exc.filename}: {exc.strerror or exc}", EXIT_USAGE)
     except KeyboardInterrupt:
         return 130
     return code
+
+
+def _error(command: str, message: object, code: int) -> int:
+    print(f"uavmesh {command}: error: {message}", file=sys.stderr)
+    return code
+
+
+def _closed_pipe() -> int:
+    """The reader went away (``| head``): stop quietly. Python would complain again while
+    flushing stdout at exit, so stdout is pointed at /dev/null first."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor
+        pass
+    return EXIT_CLOSED_PIPE
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ def test_query_text_and_missing_store(db: str, tmp_path: Path,
     code, out, _ = run(capsys, "query", "--db", db, "--uav", "uav2")
     assert code == 0 and len(out.splitlines()) == 4 and "pressure=1000" in out
     assert run(capsys, "query", "--db", "ftp://x")[0] == 2
-    assert run(capsys, "query", "--db", f"sqlite:///{tmp_path}/none.sqlite")[0] == 1
+    assert run(capsys, "query", "--db", f"sqlite:///{tmp_path}/none.sqlite")[0] == 2
 
 
 def test_link_stats_json(db: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -135,6 +135,85 @@ def test_export_csv(db: str, tmp_path: Path, capsys: pytest.CaptureFixture[str])
     with open(tmp_path / "csv" / "uav1__pth.csv", encoding="utf-8") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 17 and math.isclose(float(rows[-1]["pressure"]), 1019.0)
+
+
+def test_export_refuses_to_overwrite_without_force(db: str, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "flight.mcap"
+    out.write_bytes(b"precious")
+    code, _, err = run(capsys, "export", "--db", db, "--mcap", str(out))
+    assert code == 2 and "exists (use --force" in err and out.read_bytes() == b"precious"
+    code, _, err = run(capsys, "export", "--db", db, "--mcap", str(out), "--force")
+    assert code == 0 and "31 messages" in err and out.read_bytes()[:5] == b"\x89MCAP"
+    assert run(capsys, "export", "--db", db, "--csv", str(tmp_path / "csv"))[0] == 0
+    code, _, err = run(capsys, "export", "--db", db, "--csv", str(tmp_path / "csv"))
+    assert code == 2 and "exists" in err
+    assert run(capsys, "export", "--db", db, "--csv", str(tmp_path / "csv"), "--force")[0] == 0
+
+
+def test_export_mcap_skips_and_counts_times_beyond_a_ros_stamp(
+        store_url: str, tmp_path: Path, typestore: Any,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from mcap.reader import make_reader
+
+    fix = compile_layout(typestore, "sensor_msgs/msg/NavSatFix")
+    with open_store(store_url) as store:
+        store.write([navsatfix(fix, "uav1", 1, 2.0**31 + 5, 0.1),  # finite, past int32 sec
+                     navsatfix(fix, "uav1", 2, 1000.0, 0.1),
+                     navsatfix(fix, "uav1", 3, 2.0**31 - 0.25, 0.1),  # the last whole second
+                     navsatfix(fix, "uav1", 4, -(2.0**31) - 1, 0.1)])
+    out = tmp_path / "flight.mcap"
+    code, _, err = run(capsys, "export", "--db", store_url, "--mcap", str(out))
+    assert code == 0 and "2 messages" in err
+    assert "(2 rows skipped, 2: sample time outside the ROS 2 stamp range)" in err
+    with open(out, "rb") as handle:
+        stamps = [typestore.deserialize_cdr(m.data, s.name).header.stamp.sec
+                  for s, _c, m in make_reader(handle).iter_messages()]
+    assert sorted(stamps) == [1000, 2**31 - 1]
+
+
+def test_export_csv_gives_streams_distinct_files(store_url: str, tmp_path: Path, pth: Layout,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    with open_store(store_url) as store:
+        store.write(pth_series(pth, 3, topic="gps/fix") + pth_series(pth, 4, topic="gps_fix")
+                    + pth_series(pth, 5, topic="pth"))
+    code, _, err = run(capsys, "export", "--db", store_url, "--csv", str(tmp_path / "csv"))
+    files = sorted((tmp_path / "csv").iterdir())
+    assert code == 0 and "3 CSV files" in err and len(files) == 3
+    assert "uav1__pth.csv" in {f.name for f in files}
+    lengths = sorted(len(f.read_text(encoding="utf-8").splitlines()) - 1 for f in files)
+    assert lengths == [3, 4, 5]  # nothing lost to a shared file name
+    assert all(f.name.startswith("uav1__gps_fix__") for f in files if "pth" not in f.name)
+
+
+def test_link_stats_reads_each_table_once(db: str, monkeypatch: pytest.MonkeyPatch,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    from uavmesh.ground.store import SqlStore
+
+    def per_stream(*_args: object) -> None:
+        raise AssertionError("link-stats must not query stream by stream")
+
+    monkeypatch.setattr(SqlStore, "series", per_stream)
+    code, out, _ = run(capsys, "link-stats", "--db", db, "--json")
+    assert code == 0 and len(json.loads(out)) == 5
+
+
+def test_query_into_a_closed_pipe_is_quiet(db: str, tmp_path: Path, pth: Layout) -> None:
+    import subprocess
+    import sys
+
+    with open_store(db) as store:
+        store.write(pth_series(pth, 3000, uav="uav9"))
+    reader = subprocess.Popen(
+        [sys.executable, "-m", "uavmesh.cli", "query", "--db", db, "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+    assert reader.stdout is not None and reader.stderr is not None
+    reader.stdout.readline()  # `| head -1`
+    reader.stdout.close()
+    err = reader.stderr.read().decode()
+    assert reader.wait(60) == 141
+    assert "Traceback" not in err and "BrokenPipe" not in err
 
 
 def test_commands_are_registered(capsys: pytest.CaptureFixture[str]) -> None:

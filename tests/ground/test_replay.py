@@ -206,3 +206,74 @@ def test_cli_ground_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[s
     no_radio.write_text('[store]\ndb = "sqlite:///x.sqlite"\n')
     assert main(["ground", "--config", str(no_radio)]) == 2
     assert "radio" in capsys.readouterr().err
+
+
+def test_deeply_nested_json_lines_are_skipped_with_a_reason(
+        tmp_path: Path, typestore: Any, pth: Layout, capsys: pytest.CaptureFixture[str]) -> None:
+    depth = 200_000  # far past Python's recursion limit
+    for nested in ("[" * depth + "]" * depth, '{"a":' * depth + "1" + "}" * depth):
+        with pytest.raises(ValueError, match="brackets"):
+            parse_line(nested)
+    builder = CaptureBuilder(tmp_path / "nested.jsonl")
+    builder.hello(UAV1, "uav1", 4, "pth", pth)
+    builder.lines.append('{"t": [' * depth + "]}" * depth)
+    for i in range(3):
+        builder.data(UAV1, 4, i, 50.0 + i, pth_payload(i))
+    capture = builder.write()
+    reader = CaptureReader(capture)
+    assert len(list(reader)) == 5 and reader.bad_lines == 1 and "brackets" in reader.errors[0][1]
+    db = f"sqlite:///{tmp_path}/nested.sqlite"
+    assert main(["ground", "--replay", str(capture), "--db", db]) == 0
+    assert "3 samples, 1 bad lines" in capsys.readouterr().out
+
+
+def test_replay_says_through_which_line_samples_are_committed(
+        tmp_path: Path, store: Store, typestore: Any, pth: Layout) -> None:
+    from uavmesh.ground.replay import ReplayResult
+
+    builder = CaptureBuilder(tmp_path / "flight.jsonl")
+    builder.hello(UAV1, "uav1", 4, "pth", pth)  # lines 1 and 2; samples from line 3 on
+    for i in range(500):
+        builder.data(UAV1, 4, i % 256, 50.0 + i, pth_payload(i))
+    capture = builder.write()
+    result = ReplayResult()
+    seen: list[tuple[int, int]] = []
+    replay_capture(capture, store, typestore, max_rows=7, result=result,
+                   on_commit=lambda c: seen.append((result.committed_line, c.total_samples)))
+    assert len(seen) == result.commits > 50
+    for line, committed in seen:  # every sample up to committed_line is committed
+        assert max(0, line - 2) <= committed
+    assert seen[-1][0] >= seen[0][0] and result.committed_line == 502
+    assert result.committed_samples == 500 == store.count()
+
+
+def test_interrupted_replay_reports_what_it_committed(
+        tmp_path: Path, pth: Layout, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import uavmesh.ground.replay as replay
+    import uavmesh.ground.runner as runner
+
+    builder = CaptureBuilder(tmp_path / "flight.jsonl")
+    builder.hello(UAV1, "uav1", 4, "pth", pth)
+    for i in range(400):
+        builder.data(UAV1, 4, i % 256, 50.0 + i, pth_payload(i))
+    capture = builder.write()
+    original = replay.CaptureReader.__iter__
+
+    def interrupted(self: CaptureReader) -> Any:
+        for frame in original(self):
+            if frame.line == 303:  # Ctrl-C while line 303 is read
+                raise KeyboardInterrupt
+            yield frame
+
+    monkeypatch.setattr(replay.CaptureReader, "__iter__", interrupted)
+    monkeypatch.setattr(runner, "PLAIN_PROGRESS_S", 0.0)  # a progress line per commit
+    db = f"sqlite:///{tmp_path}/cut.sqlite"
+    assert main(["ground", "--replay", str(capture), "--db", db]) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith(f"interrupted at {capture} line 302: 300 samples committed,"
+                              " every sample through line 302 (")
+    progress = [line for line in err if line.startswith(f"replay {capture}: line ")]
+    assert progress and all(" of 402 (" in line for line in progress)
+    with open_store(db) as store:
+        assert store.count() == 300

@@ -23,8 +23,8 @@ def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
 
 def decode_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, object]:
     code, out, _err = run(capsys, "frame", "decode", *argv, "--json")
-    assert code == 0
     result: dict[str, object] = json.loads(out)
+    assert code == (1 if result["kind"] == "bad" else 0)
     return result
 
 
@@ -53,12 +53,12 @@ def test_decode_data_with_type(capsys: pytest.CaptureFixture[str]) -> None:
 
 @pytest.mark.parametrize(("hex_", "reason"), [("", "empty"), ("0400", "short"),
                                                (b"2,\xff".hex(), "bad text")])
-def test_decode_bad_frames_exit_0(capsys: pytest.CaptureFixture[str], hex_: str,
+def test_decode_bad_frames_exit_1(capsys: pytest.CaptureFixture[str], hex_: str,
                                   reason: str) -> None:
     info = decode_json(capsys, hex_)
     assert info["kind"] == "bad" and info["reason"] == reason
     code, out, _ = run(capsys, "frame", "decode", hex_)
-    assert code == 0 and out.startswith(f"bad: {reason}")
+    assert code == 1 and out.startswith(f"bad: {reason}")
 
 
 @pytest.mark.parametrize(

@@ -40,15 +40,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def run_layout(args: argparse.Namespace) -> int:
-    from uavmesh.codec import SIGNATURE_SIZE, compile_layout
-    from uavmesh.msgs import UnknownTypeError, load_typestore
+    from uavmesh.codec import SIGNATURE_SIZE, CodecError, compile_layout
+    from uavmesh.msgs import MsgError, load_typestore
 
-    typestore = load_typestore(args.msg_path)
     try:
+        typestore = load_typestore(args.msg_path)
         layout = compile_layout(
             typestore, args.type, args.max_payload, trailer=SIGNATURE_SIZE if args.signed else 0
         )
-    except UnknownTypeError as exc:
+    except (MsgError, CodecError) as exc:
         print(f"uavmesh layout: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     info = layout.describe()

@@ -1,8 +1,8 @@
 """Frame captures: every received frame as one JSON line, and reading them back.
 
 A line is ``{"t": <GPS receive time>, "src": "<16 hex address>", "frame": "<hex>"}``. The
-reader never stops on a bad line (not JSON, a missing or mistyped key, bad hex): it counts
-it, logs it with its line number and goes on.
+reader never stops on a bad line (not JSON, nested too deep, a missing or mistyped key, bad
+hex): it counts it, logs it with its line number and goes on.
 """
 
 from __future__ import annotations
@@ -21,6 +21,10 @@ log = logging.getLogger(__name__)
 _HEX16 = re.compile(r"[0-9A-Fa-f]{16}")
 _decode_json = json.JSONDecoder().decode
 
+MAX_BRACKETS = 64
+"""A capture line is one flat object; a line with more brackets than this is refused before
+parsing, which bounds the nesting depth the JSON parser sees (no RecursionError)."""
+
 
 class CapturedFrame(NamedTuple):
     """One received frame: receive time, 64-bit source address and the frame's bytes."""
@@ -38,6 +42,10 @@ def format_line(t: float, src: int, frame: bytes) -> str:
 
 def parse_line(text: str, line: int = 0) -> CapturedFrame:
     """Parse one capture line; ``ValueError`` says what is wrong with it."""
+    brackets = text.count("{") + text.count("[")
+    if brackets > MAX_BRACKETS:
+        raise ValueError(f"not a capture line: {brackets} brackets (nested JSON?), at most"
+                         f" {MAX_BRACKETS}")
     try:
         obj: Any = _decode_json(text)
     except json.JSONDecodeError as exc:

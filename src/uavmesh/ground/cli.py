@@ -20,6 +20,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _register_export(subparsers)
 
 
+def _count(text: str) -> int:
+    """A non-negative integer option."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
 def _db_option(parser: argparse.ArgumentParser, required: bool = False) -> None:
     parser.add_argument(
         "--db", required=required, metavar="URL",
@@ -63,7 +74,8 @@ def _register_query(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--since", type=float, metavar="S", help="GPS time, seconds")
     parser.add_argument("--until", type=float, metavar="S", help="GPS time, seconds")
     parser.add_argument("--latest", action="store_true", help="only the newest row per stream")
-    parser.add_argument("--limit", type=int, metavar="N")
+    parser.add_argument("--limit", type=_count, metavar="N",
+                        help="at most N rows (default: all)")
     fmt = parser.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="a JSON array of objects")
     fmt.add_argument("--csv", action="store_true", help="CSV with a header line")
@@ -90,16 +102,25 @@ def _register_export(subparsers: argparse._SubParsersAction) -> None:
     )
     _db_option(parser)
     out = parser.add_mutually_exclusive_group(required=True)
-    out.add_argument("--mcap", type=Path, metavar="FILE")
-    out.add_argument("--csv", type=Path, metavar="DIR")
+    out.add_argument("--mcap", type=Path, metavar="FILE",
+                     help="write one MCAP file (ROS 2 CDR, opens in Foxglove)")
+    out.add_argument("--csv", type=Path, metavar="DIR",
+                     help="write one CSV file per stream into DIR (created if missing)")
+    parser.add_argument("--force", action="store_true",
+                        help="overwrite existing output files (default: refuse)")
     _msg_path_option(parser)
     parser.set_defaults(handler=run_export)
 
 
 def _open_for_reading(url: str | None) -> Store:
+    """The store named by ``--db``; one that cannot be opened is the operator's to fix."""
+    from uavmesh.ground.errors import GroundConfigError, StoreError
     from uavmesh.ground.store import open_store
 
-    return open_store(url, create=False)
+    try:
+        return open_store(url, create=False)
+    except StoreError as exc:
+        raise GroundConfigError("--db", str(exc)) from exc
 
 
 def _usage_error(command: str, message: str) -> int:
@@ -118,18 +139,17 @@ def run_ground(args: argparse.Namespace) -> int:
             return _usage_error("ground", "give --config ground.toml (live) or --replay CAPTURE")
         return run_live(args)
     except GroundConfigError as exc:
-        where = f"{args.config}: " if args.config is not None else ""
-        return _usage_error("ground", f"{where}{exc}")
+        message = str(exc)
+        if args.config is not None and not exc.key.startswith("-") and str(args.config) not in \
+                message:
+            message = f"{args.config}: {message}"
+        return _usage_error("ground", message)
 
 
 def run_query(args: argparse.Namespace) -> int:
-    from uavmesh.ground.errors import StoreUrlError
     from uavmesh.ground.output import print_rows
 
-    try:
-        store = _open_for_reading(args.db)
-    except StoreUrlError as exc:
-        return _usage_error("query", str(exc))
+    store = _open_for_reading(args.db)
     with store:
         if args.latest:
             rows = iter(store.latest(uav=args.uav, topic=args.topic))
@@ -144,14 +164,14 @@ def run_query(args: argparse.Namespace) -> int:
 def run_link_stats(args: argparse.Namespace) -> int:
     import json
 
-    from uavmesh.ground.errors import StoreUrlError
+    from uavmesh.ground.errors import GroundConfigError
     from uavmesh.ground.output import json_safe
     from uavmesh.ground.stats import format_table, link_stats, plot_delay_map
 
-    try:
-        store = _open_for_reading(args.db)
-    except StoreUrlError as exc:
-        return _usage_error("link-stats", str(exc))
+    if args.plot is not None and not args.plot.parent.is_dir():
+        raise GroundConfigError("--plot", f"{args.plot}: directory {args.plot.parent} does not"
+                                " exist")
+    store = _open_for_reading(args.db)
     with store:
         lines = link_stats(store)
         if args.json:
@@ -165,19 +185,25 @@ def run_link_stats(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from uavmesh.ground.errors import StoreUrlError
+    from collections import Counter
+
+    from uavmesh.ground.errors import ExportError
     from uavmesh.ground.export import export_csv, export_mcap
     from uavmesh.msgs import load_typestore
 
-    try:
-        store = _open_for_reading(args.db)
-    except StoreUrlError as exc:
-        return _usage_error("export", str(exc))
+    store = _open_for_reading(args.db)
     with store:
-        if args.mcap is not None:
-            count = export_mcap(store, args.mcap, load_typestore(args.msg_path))
-            print(f"{count} messages -> {args.mcap}", file=sys.stderr)
-        else:
-            paths = export_csv(store, args.csv)
-            print(f"{len(paths)} CSV files -> {args.csv}", file=sys.stderr)
+        try:
+            if args.mcap is not None:
+                skipped: Counter[str] = Counter()
+                count = export_mcap(store, args.mcap, load_typestore(args.msg_path),
+                                    overwrite=args.force, skipped=skipped)
+                why = ", ".join(f"{n}: {reason}" for reason, n in sorted(skipped.items()))
+                dropped = f" ({sum(skipped.values())} rows skipped, {why})" if skipped else ""
+                print(f"{count} messages -> {args.mcap}{dropped}", file=sys.stderr)
+            else:
+                paths = export_csv(store, args.csv, overwrite=args.force)
+                print(f"{len(paths)} CSV files -> {args.csv}", file=sys.stderr)
+        except ExportError as exc:
+            return _usage_error("export", str(exc))
     return 0

@@ -122,12 +122,23 @@ def _first_error(exc: ValidationError) -> GroundConfigError:
     return GroundConfigError(key, message.removeprefix("Value error, "))
 
 
+def not_utf8(exc: UnicodeDecodeError) -> str:
+    """Where a file that is not UTF-8 text goes wrong, for an operator's error message."""
+    data = bytes(exc.object)
+    line = data.count(b"\n", 0, exc.start) + 1
+    column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+    return (f"line {line}, column {column}: byte 0x{data[exc.start]:02x} is not UTF-8"
+            " (save the file as UTF-8)")
+
+
 def load_config(path: Path) -> GroundConfig:
     """Read and validate ``path``; ``GroundConfigError`` names the offending key."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise GroundConfigError("", f"cannot read {path}: {exc}") from exc
+        raise GroundConfigError("", f"cannot read {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise GroundConfigError("", f"{path}: {not_utf8(exc)}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise GroundConfigError("", f"{path}: not valid TOML: {exc}") from exc
     try:

@@ -3,14 +3,17 @@
 Every frame runs through a fresh receiver session whose clock reads the frame's receive time,
 so registrations, rate-limited replies, restart detection and the replay window behave as
 they did live; the replies are computed and discarded. Bad capture lines are counted,
-logged with their line number and skipped.
+logged with their line number and skipped. :class:`ReplayResult` says, while the replay runs,
+through which capture line every sample is committed (``committed_line``), so a progress
+report can tell an operator what survived a kill.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +36,12 @@ REPLAY_ADDRESS = 0
 
 @dataclass
 class ReplayResult:
-    """What a replay did."""
+    """What a replay did (updated while it runs).
+
+    ``line``: the capture line being ingested; ``ingested_line``: the last line fully
+    ingested; ``committed_line``: every sample of the lines up to it is committed;
+    ``committed_samples``: how many samples are committed.
+    """
 
     frames: int = 0
     bad_lines: int = 0
@@ -41,10 +49,45 @@ class ReplayResult:
     commits: int = 0
     seconds: float = 0.0
     outcomes: Counter[str] = field(default_factory=Counter)
+    line: int = 0
+    ingested_line: int = 0
+    committed_line: int = 0
+    committed_samples: int = 0
 
     @property
     def frames_per_second(self) -> float:
         return self.frames / self.seconds if self.seconds > 0 else 0.0
+
+
+class _CommittedLines:
+    """Pairs each batch handed to the committer with the capture line it ends at.
+
+    Batches are committed in hand-off order, but the committer thread may report a commit
+    before the ingest thread has noted its hand-off; ``owed`` settles that race.
+    """
+
+    def __init__(self, result: ReplayResult) -> None:
+        self.result = result
+        self._lines: deque[int] = deque()
+        self._owed = 0
+        self._lock = threading.Lock()
+
+    def handed_off(self) -> None:
+        with self._lock:
+            if self._owed:
+                self._owed -= 1
+                self.result.committed_line = self.result.line
+            else:
+                self._lines.append(self.result.line)
+
+    def committed(self, commit: Commit) -> None:
+        with self._lock:
+            if self._lines:
+                self.result.committed_line = self._lines.popleft()
+            else:
+                self._owed += 1
+            self.result.commits = commit.number
+            self.result.committed_samples = commit.total_samples
 
 
 def make_ingestor(
@@ -63,24 +106,31 @@ def replay_frames(frames: Iterable[CapturedFrame], ingestor: Ingestor, clock: Ma
                   result: ReplayResult) -> None:
     """Feed ``frames`` through ``ingestor`` with ``clock`` following their receive times."""
     for item in frames:
+        result.line = item.line
         if item.t > clock.now():
             clock.set(item.t)
         outcome = ingestor.receive(item.src, item.frame, item.t)
         result.frames += 1
         result.samples += outcome.sample is not None
+        result.ingested_line = item.line
 
 
 def replay_capture(
     path: Path, store: Store, typestore: Any, *, signer: Signer | None = None,
     max_payload: int = 256, max_rows: int = MAX_ROWS, max_delay: float = MAX_DELAY_S,
-    on_commit: Callable[[Commit], None] | None = None,
+    on_commit: Callable[[Commit], None] | None = None, result: ReplayResult | None = None,
 ) -> ReplayResult:
-    """Ingest the capture at ``path`` into ``store``; the last batch is committed on return."""
-    result = ReplayResult()
+    """Ingest the capture at ``path`` into ``store``; the last batch is committed on return.
+
+    ``result`` (a fresh one if None) is updated as the replay goes, so a caller that is
+    interrupted still knows what was committed.
+    """
+    result = result if result is not None else ReplayResult()
     clock = ManualClock(float("-inf"))
+    lines = _CommittedLines(result)
 
     def committed(commit: Commit) -> None:
-        result.commits = commit.number
+        lines.committed(commit)
         if on_commit is not None:
             on_commit(commit)
 
@@ -88,15 +138,19 @@ def replay_capture(
         store, typestore, clock, signer=signer, address=REPLAY_ADDRESS if signer else None,
         max_payload=max_payload, max_rows=max_rows, max_delay=max_delay, on_commit=committed,
     )
+    ingestor.writer.on_handoff = lines.handed_off
     reader = CaptureReader(path)
     started = time.perf_counter()
     try:
         replay_frames(reader, ingestor, clock, result)
     finally:
+        result.line = result.ingested_line  # an interrupted frame's sample may be missing
         ingestor.close()
         result.seconds = time.perf_counter() - started
         result.bad_lines = reader.bad_lines
         result.outcomes = ingestor.outcomes
+        if ingestor.writer.lost == 0:  # the closing commit covered every line read
+            result.committed_line = max(result.committed_line, result.ingested_line)
     log.info("replayed %s: %d frames, %d samples, %d bad lines in %.2f s", path, result.frames,
              result.samples, result.bad_lines, result.seconds)
     return result

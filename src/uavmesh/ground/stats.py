@@ -9,6 +9,7 @@ Per UAV (``topic="*"``): the same over all its topics, plus ``bad_frames`` and
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -83,40 +84,57 @@ def _line(uav: str, topic: str, packets: int, drops: int, duplicates: int,
                      d["mean"], d["q1"], d["median"], d["q3"], d["p95"], **extra)
 
 
-def _sum_events(totals: dict[tuple[str, str, str], int], uav: str, kind: str,
-                topic: str | None = None) -> int:
-    return sum(n for (u, tp, k), n in totals.items()
-               if u == uav and k == kind and (topic is None or tp == topic))
+class _EventSums:
+    """The link-event totals summed once per (uav, topic, kind) and per (uav, kind)."""
+
+    def __init__(self, totals: dict[tuple[str, str, str], int]) -> None:
+        self.by_stream: Counter[tuple[str, str, str]] = Counter(totals)
+        self.by_uav: Counter[tuple[str, str]] = Counter()
+        for (uav, _topic, kind), count in totals.items():
+            self.by_uav[uav, kind] += count
+        self.uavs = {uav for uav, _topic, _kind in totals}
+
+    def stream(self, uav: str, topic: str, kind: str) -> int:
+        return self.by_stream[uav, topic, kind]
+
+    def uav(self, uav: str, kind: str) -> int:
+        return self.by_uav[uav, kind]
 
 
 def link_stats(store: Store) -> list[LinkStats]:
-    """Per (uav, topic) lines, then one ``topic="*"`` line per UAV, sorted by UAV."""
-    totals = store.event_totals()
-    pairs = sorted({(s.uav, s.topic) for s in store.streams()})
-    uavs = sorted({u for u, _ in pairs} | {u for u, _, _ in totals})
+    """Per (uav, topic) lines, then one ``topic="*"`` line per UAV, sorted by UAV.
+
+    Linear in streams: every stream's rows come from one query per data table and the link
+    events are summed once.
+    """
+    sums = _EventSums(store.event_totals())
+    series_of = store.all_series()
+    topics_of: dict[str, list[str]] = {}
+    for uav, topic in sorted({(s.uav, s.topic) for s in store.streams()}):
+        topics_of.setdefault(uav, []).append(topic)
     out: list[LinkStats] = []
-    for uav in uavs:
+    for uav in sorted(topics_of.keys() | sums.uavs):
         per_topic: list[tuple[LinkStats, np.ndarray]] = []
-        for topic in (tp for u, tp in pairs if u == uav):
-            series = store.series(uav, topic)
+        for topic in topics_of.get(uav, []):
+            series = series_of.get((uav, topic), [])
             delays = np.array([d for _t, _s, d in series], dtype=np.float64)
             line = _line(uav, topic, len(series), count_drops([(t, s) for t, s, _d in series]),
-                         _sum_events(totals, uav, EventKind.DUPLICATE, topic), delays)
+                         sums.stream(uav, topic, EventKind.DUPLICATE), delays)
             per_topic.append((line, delays))
         out.extend(line for line, _ in per_topic)
-        out.append(_uav_line(uav, per_topic, totals))
+        out.append(_uav_line(uav, per_topic, sums))
     return out
 
 
 def _uav_line(uav: str, per_topic: Iterable[tuple[LinkStats, np.ndarray]],
-              totals: dict[tuple[str, str, str], int]) -> LinkStats:
+              sums: _EventSums) -> LinkStats:
     lines = list(per_topic)
     delays = (np.concatenate([d for _, d in lines]) if lines else np.empty(0))
     return _line(
         uav, ALL_TOPICS, sum(s.packets for s, _ in lines), sum(s.drops for s, _ in lines),
-        _sum_events(totals, uav, EventKind.DUPLICATE), delays,
-        bad_frames=_sum_events(totals, uav, EventKind.BAD_FRAME),
-        unknown_code=_sum_events(totals, uav, EventKind.UNKNOWN_CODE),
+        sums.uav(uav, EventKind.DUPLICATE), delays,
+        bad_frames=sums.uav(uav, EventKind.BAD_FRAME),
+        unknown_code=sums.uav(uav, EventKind.UNKNOWN_CODE),
     )
 
 

@@ -14,6 +14,8 @@ if TYPE_CHECKING:
     from uavmesh.link.signing import Signer
 
 EXIT_USAGE = 2
+EXIT_BAD_FRAME = 1
+"""``frame decode`` of a frame the receiver would refuse: the decode is printed, then exit 1."""
 
 
 class _UsageError(Exception):
@@ -56,7 +58,7 @@ def _add_key_options(parser: argparse.ArgumentParser) -> None:
 def _add_decode(actions: argparse._SubParsersAction) -> None:
     parser = actions.add_parser(
         "decode", help="decode one frame given in hex",
-        description="Print the decoded frame or why it is bad (exit 0 either way).",
+        description="Print the decoded frame (exit 0) or why it is bad (exit 1).",
     )
     parser.add_argument("hex", metavar="HEX", help="the frame's bytes in hex (spaces allowed)")
     parser.add_argument("--type", metavar="TYPE", help="message type, to decode a data frame")
@@ -112,8 +114,9 @@ def run_decode(args: argparse.Namespace) -> int:
     except _UsageError as exc:
         return _usage(args, str(exc))
     info = _decode_info(raw, layout, signer, source)
+    bad = info["kind"] == "bad"
     print(json.dumps(info) if args.json else _text(info))
-    return 0
+    return EXIT_BAD_FRAME if bad else 0
 
 
 def run_encode(args: argparse.Namespace) -> int:

@@ -23,6 +23,9 @@ def check_out_dir(out: Path) -> str | None:
     """Why ``out`` cannot be used (an existing non-empty directory, a file), else None."""
     if out.exists() and not out.is_dir():
         return f"{out} exists and is not a directory"
+    above = next((p for p in out.parents if p.exists()), None)
+    if above is not None and not above.is_dir():
+        return f"cannot create {out}: {above} is a file, not a directory"
     if out.is_dir() and any(out.iterdir()):
         return f"{out} exists and is not empty: refusing to overwrite it (choose another --out)"
     return None

@@ -1,14 +1,15 @@
 """Errors of the message-type layer."""
 
-from uavmesh.errors import UavmeshError
+from uavmesh.errors import ConfigError, UavmeshError
 
 
 class MsgError(UavmeshError):
     """Base class of message-type errors."""
 
 
-class MsgDefinitionError(MsgError):
-    """A ``.msg`` file is malformed; the message names the file and the line."""
+class MsgDefinitionError(MsgError, ConfigError):
+    """A ``.msg`` file (or a message directory the operator named) is malformed or missing;
+    the message names the file and the line."""
 
     def __init__(self, path: str, line: int | None, reason: str) -> None:
         where = f"{path}:{line}" if line is not None else path

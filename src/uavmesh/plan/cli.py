@@ -118,10 +118,10 @@ def run(args: argparse.Namespace) -> int:
     from uavmesh.plan.registry import PolicySpec, build_policy
 
     if args.episodes < 1 or args.workers < 1:
-        print("uavmesh evaluate: --episodes and --workers must be >= 1", file=sys.stderr)
+        print("uavmesh evaluate: error: --episodes and --workers must be >= 1", file=sys.stderr)
         return EXIT_USAGE
     if args.seed < 0:
-        print("uavmesh evaluate: --seed must be >= 0", file=sys.stderr)
+        print("uavmesh evaluate: error: --seed must be >= 0", file=sys.stderr)
         return EXIT_USAGE
     try:
         preset = get_preset(args.preset)
@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             spec = PolicySpec(preset, window=not args.full_map)
             make_planner([build_policy(name, spec)], args.turn_taking)
     except PlanError as exc:
-        print(f"uavmesh evaluate: {exc}", file=sys.stderr)
+        print(f"uavmesh evaluate: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
     from tqdm import tqdm

@@ -65,6 +65,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     new.set_defaults(handler=run_new_sensor)
 
 
+def _log_dir_problem(flight_dir: Path) -> str | None:
+    """Why the flight-log folder cannot be created and written (None: it can)."""
+    import os
+
+    try:
+        flight_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"cannot create {flight_dir}: {exc.strerror or exc}"
+    if not os.access(flight_dir, os.W_OK | os.X_OK):
+        return f"{flight_dir} is not writable"
+    return None
+
+
+def _at(path: Path, exc: Exception) -> str:
+    """``exc``'s message, led by ``path`` unless it already names it."""
+    message = str(exc)
+    return message if message.startswith(str(path)) else f"{path}: {message}"
+
+
 def _error(command: str, message: object) -> None:
     print(f"uavmesh {command}: error: {message}", file=sys.stderr)
 
@@ -83,13 +102,17 @@ def run_uav(args: argparse.Namespace) -> int:
     try:
         config = load_config(args.config, SIMULATOR.sensor_kinds)
     except UavConfigError as exc:
-        _error("uav", f"{args.config}: {exc}")
+        _error("uav", _at(args.config, exc))
         return EXIT_USAGE
     if args.check:
         print(json.dumps({"config": str(args.config), "hostname": config.hostname, "ok": True}))
         return 0
     if args.duration is not None and not args.duration > 0:
         _error("uav", "--duration must be > 0")
+        return EXIT_USAGE
+    problem = _log_dir_problem(config.log.dir / config.hostname)
+    if config.log.enabled and problem:
+        _error("uav", f"{args.config}: log.dir: {problem}")
         return EXIT_USAGE
     stop = threading.Event()
 
@@ -100,6 +123,10 @@ def run_uav(args: argparse.Namespace) -> int:
     node: UavNode | None = None
     try:
         transport = open_radio(config)
+    except UavmeshError as exc:  # a port that is not there: the operator's to fix
+        _error("uav", exc)
+        return EXIT_USAGE
+    try:
         node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR)
         node.start()
         stop.wait(args.duration)

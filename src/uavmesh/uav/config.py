@@ -142,6 +142,18 @@ class NodeConfig(_Strict):
     msg_paths: list[Path] = Field(default_factory=list)
     sensor: list[SensorConfig] = Field(default_factory=list)
 
+    @field_validator("hostname")
+    @classmethod
+    def _hostname_stays_in_log_dir(cls, value: str) -> str:
+        # The hostname names the flight-log folder <log.dir>/<hostname>: it must not leave it.
+        parts = value.split("/")
+        if value.startswith("/") or any(part in ("", ".", "..") for part in parts):
+            raise ValueError(
+                f"{value!r} must be a relative name without empty, '.' or '..' parts: it names"
+                " the flight-log folder <log.dir>/<hostname>"
+            )
+        return value
+
     def topic_config(self, topic: str) -> TopicConfig:
         return self.topic.get(topic, TopicConfig())
 
@@ -170,6 +182,8 @@ def config_error(exc: ValidationError, prefix: str = "") -> UavConfigError:
     message = first["msg"]
     if first["type"] == "extra_forbidden":
         message = "unknown key"
+    elif first["type"] == "value_error":  # our own validators name the value already
+        message = message.removeprefix("Value error, ")
     elif "input" in first and first["type"] != "missing":
         message = f"{message} (got {first['input']!r})"
     return UavConfigError(key, message)
@@ -192,6 +206,11 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise UavConfigError(str(path), f"cannot read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise UavConfigError(str(path), f"not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        data = bytes(exc.object)
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise UavConfigError(str(path), f"line {line}: byte 0x{data[exc.start]:02x} is not"
+                             " UTF-8 (save the file as UTF-8)") from None
 
 
 def load_config(path: Path | str, kinds: Mapping[str, str] | None = None) -> NodeConfig:

@@ -59,6 +59,10 @@ class Store(Protocol):
         """``(t, seq, delay)`` of every row of one stream, by sample time."""
         ...
 
+    def all_series(self) -> dict[tuple[str, str], list[tuple[float, int, float]]]:
+        """``{(uav, topic): series}`` of every stream at once (as :meth:`series` gives one)."""
+        ...
+
     def events(self, *, uav: str | None = None, kind: str | None = None) -> list[LinkEvent]:
         """Stored link events, by receive time."""
         ...

@@ -377,6 +377,22 @@ class SqlStore(ABC):
         out.sort()
         return out
 
+    def all_series(self) -> dict[tuple[str, str], list[tuple[float, int, float]]]:
+        """``{(uav, topic): [(t, seq, delay), ...]}`` of every stream, each by sample time.
+
+        One query per data table (not per stream), so reading every stream stays linear.
+        """
+        tables = sorted({s.table for s in self.streams()})
+        out: dict[tuple[str, str], list[tuple[float, int, float]]] = {}
+        for table in tables:
+            for uav, topic, t, seq, delay in self._read(
+                f"SELECT uav, topic, t, seq, delay FROM {quote(table)}"
+            ):
+                out.setdefault((uav, topic), []).append((t, seq, delay))
+        for series in out.values():
+            series.sort()
+        return out
+
     def events(self, *, uav: str | None = None, kind: str | None = None) -> list[LinkEvent]:
         """Stored link events, by receive time."""
         where, params = _where([("uav = ?", uav), ("kind = ?", kind)], self.placeholder)
