@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import random
 import subprocess
 import sys
 import time
@@ -18,7 +20,8 @@ from uavmesh.radio import Address, LoopbackNetwork
 from uavmesh.sim import SIMULATOR
 from uavmesh.uav import UavNode, parse_config
 from uavmesh.uav.bus import BusMessage, PublisherInfo
-from uavmesh.uav.dds import DdsBus, IdlTypes
+from uavmesh.uav.dds import LOOPBACK, DdsBus, IdlTypes, cyclone_config, is_loopback
+from uavmesh.uav.errors import BusError
 from uavmesh.uav.names import dds_topic, dds_type_name, topic_from_dds, type_from_dds
 from uavmesh.uav.sensor import Publisher
 
@@ -169,3 +172,51 @@ def test_a_sensor_in_another_process_reaches_the_transmitter(
     sample = ground.samples_of("plane1", "pth")[0]
     assert sample.fields()["serial"] == 1 and 900 < sample.fields()["pressure"] < 1013
     assert node.flight_log is not None and node.flight_log.written >= 5  # DDS messages logged
+
+
+def test_dds_is_bound_to_loopback_by_default(tmp_path: Path) -> None:
+    bus = parse_config(node_config(tmp_path, bus={"kind": "dds"})).bus
+    assert bus.interface == LOOPBACK == "127.0.0.1"
+    xml = cyclone_config(bus.interface)
+    assert "<NetworkInterface address=\"127.0.0.1\"/>" in xml
+    assert "<AllowMulticast>false</AllowMulticast>" in xml and "<Peer address=\"127.0.0.1\"/>" in xml
+    assert cyclone_config() == xml
+
+
+def test_another_dds_interface_only_when_configured() -> None:
+    assert '<NetworkInterface name="eth0"/>' in cyclone_config("eth0")
+    assert '<NetworkInterface address="192.168.1.5"/>' in cyclone_config("192.168.1.5")
+    assert "AllowMulticast" not in cyclone_config("eth0")
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("lo")
+    assert not is_loopback("eth0") and not is_loopback("10.0.0.1")
+    assert '"\'&lt;x&gt;"' in cyclone_config("'<x>")  # an odd name cannot break the XML
+
+
+def test_a_dds_bus_off_loopback_warns_that_dds_is_unauthenticated(
+    typestore: Typestore, caplog: pytest.LogCaptureFixture
+) -> None:
+    bus = DdsBus(typestore, domain_id=231, interface="no-such-interface0")
+    with pytest.raises(BusError, match="no-such-interface0"):
+        bus.start()
+    bus.close()
+    assert "unauthenticated" in caplog.text
+
+
+def test_two_buses_meet_on_loopback_without_environment(
+    typestore: Typestore, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.delenv("CYCLONEDDS_URI", raising=False)
+    domain = random.Random(os.getpid() + 1).randrange(1, 200)
+    a, b = DdsBus(typestore, domain_id=domain), DdsBus(typestore, domain_id=domain)
+    a.start()
+    b.start()
+    try:
+        got: list[BusMessage] = []
+        b.subscribe(None, got.append)
+        pth = Publisher(a, ManualClock(), "environ_msgs/msg/Pth", "pth")
+        time.sleep(0.3)
+        assert wait(lambda: (pth.publish(pth.new(serial=1)), bool(got))[1], 20.0)
+    finally:
+        a.close()
+        b.close()
+    assert "unauthenticated" not in caplog.text

@@ -81,6 +81,9 @@ class BusConfig(_Strict):
 
     kind: Literal["inprocess", "dds"] = "inprocess"
     domain_id: int = Field(default=0, ge=0, le=232)
+    interface: str = Field(default="127.0.0.1", min_length=1)
+    """The one network interface DDS uses (an address or a name such as ``eth0``). The
+    default keeps DDS, which is unauthenticated, on this machine."""
 
 
 class SimConfig(_Strict):

@@ -10,14 +10,22 @@ readers ignore this participant's own writers. Remote writers are discovered thr
 ``DCPSPublication`` built-in topic: each one becomes a :class:`PublisherInfo` (``origin``
 ``dds``), so the transmitter picks up a sensor running in another process. A writer whose
 USER_DATA QoS is ``uavmesh:local`` is a local (never transmitted) publisher.
+
+DDS here has no authentication: whoever reaches the participant can publish ``rt/plan`` to the
+aircraft. So the domain is bound to loopback unless ``[bus] interface`` names another
+interface, and then a warning says so. The binding is Cyclone's own configuration
+(:func:`cyclone_config`), given to the domain this process creates, not an environment
+variable.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import threading
 from collections.abc import Callable
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
@@ -38,6 +46,71 @@ log = logging.getLogger(__name__)
 
 LOCAL_USERDATA = b"uavmesh:local"
 _POLL_S = 0.2
+LOOPBACK = "127.0.0.1"
+"""The default DDS interface: only processes on this machine take part."""
+
+
+def is_loopback(interface: str) -> bool:
+    """Whether ``interface`` (an address or an interface name) is this machine's loopback."""
+    if interface in ("lo", "lo0", "localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(interface).is_loopback
+    except ValueError:
+        return False
+
+
+def cyclone_config(interface: str = LOOPBACK) -> str:
+    """Cyclone DDS's XML configuration binding the domain to ``interface`` only.
+
+    On loopback multicast is off and participants find each other by unicast to 127.0.0.1
+    (Linux's ``lo`` has no multicast); another interface keeps Cyclone's multicast discovery.
+    ``interface`` is an IP address or an interface name (``eth0``).
+    """
+    try:
+        ipaddress.ip_address(interface)
+        attribute = f"address={quoteattr(interface)}"
+    except ValueError:
+        attribute = f"name={quoteattr(interface)}"
+    general = f"<Interfaces><NetworkInterface {attribute}/></Interfaces>"
+    discovery = ""
+    if is_loopback(interface):
+        general += "<AllowMulticast>false</AllowMulticast>"
+        discovery = ("<Discovery><ParticipantIndex>auto</ParticipantIndex>"
+                     "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>"
+                     f"<Peers><Peer address={quoteattr(LOOPBACK)}/></Peers></Discovery>")
+    return (f"<CycloneDDS><Domain id='any'><General>{general}</General>{discovery}"
+            "</Domain></CycloneDDS>")
+
+
+class _Domains:
+    """The DDS domains this process created, shared by its buses (Cyclone allows one per
+    id, and deleting it deletes every participant in it)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._held: dict[int, tuple[Any, int, str]] = {}  # id -> (domain, users, config)
+
+    def acquire(self, domain_id: int, config: str) -> None:
+        from cyclonedds.domain import Domain
+
+        with self._lock:
+            domain, users, held_config = self._held.get(domain_id, (None, 0, config))
+            if domain is None:
+                domain = Domain(domain_id, config)
+            elif held_config != config:
+                log.warning("DDS domain %d is already configured in this process; the other"
+                            " interface setting is ignored", domain_id)
+            self._held[domain_id] = (domain, users + 1, held_config)
+
+    def release(self, domain_id: int) -> None:
+        with self._lock:
+            domain, users, config = self._held.pop(domain_id, (None, 0, ""))
+            if users > 1:
+                self._held[domain_id] = (domain, users - 1, config)
+
+
+_DOMAINS = _Domains()
 
 
 def _idl_types() -> Any:
@@ -134,14 +207,17 @@ class DdsBus(InProcessBus):
         *,
         domain_id: int = 0,
         clock: Clock | None = None,
+        interface: str = LOOPBACK,
     ) -> None:
         super().__init__(typestore)
         self.domain_id = domain_id
+        self.interface = interface
         self.clock = clock or SystemClock()
         self.idl = IdlTypes(typestore)
         self.received = 0
         self.unknown_types: set[str] = set()
         self._participant: Any = None
+        self._domain_held = False
         self._writers: dict[str, Any] = {}
         self._topics: dict[str, Any] = {}
         self._readers: dict[str, tuple[Any, str, bool]] = {}
@@ -170,10 +246,16 @@ class DdsBus(InProcessBus):
         )
         from cyclonedds.domain import DomainParticipant
 
+        if not is_loopback(self.interface):
+            log.warning("DDS bus on %s: DDS is unauthenticated, anyone who reaches that network"
+                        " can publish to this node (plans included)", self.interface)
         try:
+            _DOMAINS.acquire(self.domain_id, cyclone_config(self.interface))
+            self._domain_held = True
             self._participant = DomainParticipant(self.domain_id)
         except Exception as exc:
-            raise BusError(f"cannot join DDS domain {self.domain_id}: {exc}") from exc
+            raise BusError(f"cannot join DDS domain {self.domain_id} on {self.interface}:"
+                           f" {exc}") from exc
         self._discovery = BuiltinDataReader(self._participant, BuiltinTopicDcpsPublication)
         self._guard = GuardCondition(self._participant)
         self._waitset = WaitSet(self._participant)
@@ -195,6 +277,9 @@ class DdsBus(InProcessBus):
             self._readers.clear()
             self._topics.clear()
             self._participant = None
+            if self._domain_held:
+                self._domain_held = False
+                _DOMAINS.release(self.domain_id)
         super().close()
 
     # -- publishing --------------------------------------------------------------------------

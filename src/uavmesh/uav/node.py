@@ -119,7 +119,9 @@ class UavNode:
         if self.config.bus.kind == "dds":
             from uavmesh.uav.dds import DdsBus
 
-            return DdsBus(self.typestore, domain_id=self.config.bus.domain_id, clock=self.clock)
+            bus = self.config.bus
+            return DdsBus(self.typestore, domain_id=bus.domain_id, clock=self.clock,
+                          interface=bus.interface)
         return InProcessBus(self.typestore)
 
     def _make_flight_log(self) -> FlightLog:
