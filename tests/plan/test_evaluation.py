@@ -77,7 +77,7 @@ def test_evaluate_summaries() -> None:
 
 
 def test_turn_taking_needs_a_critic() -> None:
-    with pytest.raises(PolicyError, match="issue 8"):
+    with pytest.raises(PolicyError, match="needs a trained policy with a critic"):
         evaluate(["greedy"], [2], episodes=1, turn_taking=True)
 
 

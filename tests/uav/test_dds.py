@@ -178,8 +178,9 @@ def test_dds_is_bound_to_loopback_by_default(tmp_path: Path) -> None:
     bus = parse_config(node_config(tmp_path, bus={"kind": "dds"})).bus
     assert bus.interface == LOOPBACK == "127.0.0.1"
     xml = cyclone_config(bus.interface)
-    assert "<NetworkInterface address=\"127.0.0.1\"/>" in xml
-    assert "<AllowMulticast>false</AllowMulticast>" in xml and "<Peer address=\"127.0.0.1\"/>" in xml
+    assert '<NetworkInterface address="127.0.0.1"/>' in xml
+    assert "<AllowMulticast>false</AllowMulticast>" in xml
+    assert '<Peer address="127.0.0.1"/>' in xml
     assert cyclone_config() == xml
 
 

@@ -69,8 +69,9 @@ def _register_query(subparsers: argparse._SubParsersAction) -> None:
         "and time range (GPS seconds, inclusive), ordered by sample time.",
     )
     _db_option(parser)
-    parser.add_argument("--uav", metavar="U")
-    parser.add_argument("--topic", metavar="T")
+    parser.add_argument("--uav", metavar="U", help="only this UAV's rows (default: every UAV)")
+    parser.add_argument("--topic", metavar="T",
+                        help="only this topic's rows (default: every topic)")
     parser.add_argument("--since", type=float, metavar="S", help="GPS time, seconds")
     parser.add_argument("--until", type=float, metavar="S", help="GPS time, seconds")
     parser.add_argument("--latest", action="store_true", help="only the newest row per stream")

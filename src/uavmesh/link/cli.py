@@ -72,21 +72,24 @@ def _add_encode(actions: argparse._SubParsersAction) -> None:
     parser = actions.add_parser("encode", help="encode one frame, print it in hex")
     kinds = parser.add_subparsers(dest="kind", required=True, metavar="KIND")
     spec = kinds.add_parser("spec", help="0,<code>,<type>,<topic>,<digest>")
-    spec.add_argument("--code", type=int, required=True)
-    spec.add_argument("--type", required=True, metavar="TYPE")
-    spec.add_argument("--topic", required=True)
+    spec.add_argument("--code", type=int, required=True, help="sensor code, 4-255 except 48-51")
+    spec.add_argument("--type", required=True, metavar="TYPE",
+                      help="message type, e.g. environ_msgs/msg/Pth")
+    spec.add_argument("--topic", required=True, help="topic, e.g. pth")
     spec.add_argument("--digest", metavar="HEX", help="default: the compiled layout's digest")
     for kind in ("ack", "unknown_sensor"):
         sub = kinds.add_parser(kind, help=f"{'0' if kind == 'ack' else '1'}, + code byte")
-        sub.add_argument("--code", type=int, required=True)
+        sub.add_argument("--code", type=int, required=True, help="the sensor code")
     hostname = kinds.add_parser("hostname", help="2,<hostname>")
-    hostname.add_argument("hostname")
+    hostname.add_argument("hostname", help="the UAV's hostname")
     kinds.add_parser("unknown_hostname", help="3")
     data = kinds.add_parser("data", help="code, seq, GPS time, packed fields")
-    data.add_argument("--code", type=int, required=True)
-    data.add_argument("--seq", type=int, default=0)
-    data.add_argument("--gps-time", type=float, required=True, metavar="SECONDS")
-    data.add_argument("--type", required=True, metavar="TYPE")
+    data.add_argument("--code", type=int, required=True, help="the sensor code")
+    data.add_argument("--seq", type=int, default=0, help="sequence number 0-255 (default: 0)")
+    data.add_argument("--gps-time", type=float, required=True, metavar="SECONDS",
+                      help="the sample's GPS time in seconds")
+    data.add_argument("--type", required=True, metavar="TYPE",
+                      help="message type of the packed fields")
     data.add_argument(
         "--field", action="append", default=[], metavar="NAME=VALUE",
         help="a packed field by dotted name (repeatable; unset fields are 0)",

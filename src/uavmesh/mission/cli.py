@@ -82,7 +82,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="uavmesh", help="POMDP preset (default uavmesh)")
     p.add_argument("--relay", action="store_true",
                    help="add a relay half-way between the ground station and the map")
-    p.add_argument("--seed", type=int, default=1, help="seed of the world and the radio")
+    p.add_argument("--seed", type=int, default=1,
+                   help="seed of the world and the radio (default 1)")
     p.add_argument("--db", metavar="URL", help="store (default sqlite:///DIR/mission.sqlite)")
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="output directory, new or empty (default ./mission-<UTC time>)")

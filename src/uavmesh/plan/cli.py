@@ -57,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--policy",
         type=_names,
         default=["greedy", "lawnmower", "random"],
-        metavar="NAME|PATH[,...]",
+        metavar="NAME|DIR[,...]",
         help=f"{', '.join(policy_names())} (sac: the shipped policy of --preset) or a trained "
         "policy directory; comma-separated (default: greedy,lawnmower,random)",
     )

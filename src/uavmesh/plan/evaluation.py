@@ -19,8 +19,8 @@ The loop of one episode (:func:`run_episode`) is the per-step multi-UAV loop::
         actions = planner.actions(sim, contexts)   # one action per live UAV, shared belief
         outcome = sim.step(actions)
 
-A turn-taking planner (issue 8) plugs in as another :class:`~uavmesh.plan.policies.Planner`
-in :func:`make_planner`.
+The turn-taking planner (:mod:`uavmesh.plan.turntaking`) is another
+:class:`~uavmesh.plan.policies.Planner`, chosen in :func:`make_planner`.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ EVAL_DECAY_RATE = 0.003
 """Per second: the thesis author's evaluation decay of the whole map, wind included."""
 
 TURN_TAKING_NEEDS_CRITIC = (
-    "--turn-taking needs a trained policy with a critic (issue 8); the baselines have none"
+    "--turn-taking needs a trained policy with a critic; the baselines have none"
 )
 
 
@@ -90,10 +90,8 @@ def make_planner(policies: Sequence[Policy], turn_taking: bool = False) -> Plann
     if turn_taking:
         if not all(callable(getattr(p, "value", None)) for p in policies):
             raise PolicyError(TURN_TAKING_NEEDS_CRITIC)
-        try:  # issue 8's planner, where it is installed
-            from uavmesh.plan.turntaking import TurnTakingPlanner
-        except ImportError:
-            raise PolicyError("the turn-taking planner is not available yet (issue 8)") from None
+        from uavmesh.plan.turntaking import TurnTakingPlanner
+
         planner: Planner = TurnTakingPlanner(policies)  # type: ignore[arg-type]
         return planner
     return IndependentPlanner(policies)

@@ -10,6 +10,19 @@ from pathlib import Path
 EXIT_USAGE = 2
 
 
+class _DeprecatedFalse(argparse.Action):
+    """``store_false`` for an old option name, with a note to use the new one."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=True, **kwargs)  # type: ignore[arg-type]
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        print(f"uavmesh train: note: {option_string} is deprecated, use --full-map",
+              file=sys.stderr)
+        setattr(namespace, self.dest, False)
+
+
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "train",
@@ -17,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description="Stable-Baselines3 SAC with the thesis hyperparameters (DESIGN §6); writes "
         "checkpoints, eval.jsonl, training.png and actor.onnx/critic.onnx/policy.json to --out.",
     )
-    parser.add_argument("--preset", default="uavmesh", choices=["uavmesh", "thesis-2022"])
+    parser.add_argument("--preset", default="uavmesh", choices=["uavmesh", "thesis-2022"],
+                        help="POMDP preset (default: uavmesh)")
     view = parser.add_mutually_exclusive_group()
     view.add_argument(
         "--window",
@@ -26,20 +40,29 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default=True,
         help="windowed observation (46 x 46 around the UAV; default)",
     )
-    view.add_argument("--full", dest="window", action="store_false", help="full-map observation")
-    parser.add_argument("--steps", type=int, default=200_000, help="environment steps in total")
-    parser.add_argument("--seed", type=int, default=0)
+    view.add_argument("--full-map", dest="window", action="store_false",
+                      help="full-map observation (as evaluate --full-map)")
+    view.add_argument("--full", dest="window", action=_DeprecatedFalse,
+                      help="deprecated spelling of --full-map")
+    parser.add_argument("--steps", type=int, default=200_000,
+                        help="environment steps in total (default: 200000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of training (default: 0)")
     parser.add_argument(
         "--out", type=Path, required=True, help="run directory (must be new unless --resume)"
     )
     parser.add_argument(
         "--resume", action="store_true", help="continue from the latest checkpoint in --out"
     )
-    parser.add_argument("--eval-every", type=int, default=10_000, metavar="K")
-    parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--learning-starts", type=int, default=10_000, help="random steps first")
-    parser.add_argument("--buffer-size", type=int, default=100_000)
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument("--eval-every", type=int, default=10_000, metavar="K",
+                        help="evaluate every K steps (default: 10000)")
+    parser.add_argument("--eval-episodes", type=int, default=10,
+                        help="episodes per evaluation (default: 10)")
+    parser.add_argument("--learning-starts", type=int, default=10_000,
+                        help="random steps before learning (default: 10000)")
+    parser.add_argument("--buffer-size", type=int, default=100_000,
+                        help="replay buffer size in transitions (default: 100000)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch CPU threads (default: 1)")
     parser.add_argument(
         "--learning-rate",
         type=float,
@@ -53,7 +76,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         default=0,
         metavar="EPISODES",
         help="instead of training: re-evaluate the newest checkpoints in --out on EPISODES "
-        "validation episodes and export the best (fewest crashes, then most reward)",
+        "validation episodes and export the best (fewest crashes, then most reward; default 0:"
+        " train)",
     )
     parser.add_argument(
         "--select-last",

@@ -62,18 +62,21 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
         "--np", type=int, default=256, help="maximum RF payload NP (default 256; 73 = XBee 3)"
     )
     parser.add_argument(
-        "--range", type=_positive, default=4000.0, metavar="M", help="maximum range in metres"
+        "--range", type=_positive, default=4000.0, metavar="M",
+        help="maximum range in metres (default 4000)"
     )
     parser.add_argument("--seed", type=int, default=None, help="seed of all randomness")
-    parser.add_argument("--api-mode", type=int, choices=(1, 2), default=1, help="AP of every node")
+    parser.add_argument("--api-mode", type=int, choices=(1, 2), default=1,
+                        help="AP of every node (default 1)")
     parser.add_argument(
         "--time-scale",
         type=_positive,
         default=1.0,
-        help="divide modelled delays by this (simulated time N times faster)",
+        help="divide modelled delays by this (simulated time N times faster; default 1)",
     )
     parser.add_argument(
-        "--data-rate", type=_positive, default=200_000.0, help="RF data rate in bit/s"
+        "--data-rate", type=_positive, default=200_000.0,
+        help="RF data rate in bit/s (default 200000)"
     )
 
 
