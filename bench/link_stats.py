@@ -117,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="1,000 streams against a 200-stream baseline (< 20 s)")
+    parser.add_argument("--streams", type=int, action="append", metavar="N",
+                        help="measure N streams, baseline included (repeatable; default: 1000"
+                        " and 4000)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
     typestore = load_typestore()
@@ -124,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.quick:
             measure(Path(tmp), typestore, 1000, 200)
         else:
-            for streams in (1000, 4000):
+            for streams in args.streams or (1000, 4000):
                 measure(Path(tmp), typestore, streams, streams)
     return 0
 

@@ -26,7 +26,7 @@ def test_unknown_type_exits_2_with_suggestion(capsys: pytest.CaptureFixture[str]
 
 
 def test_bad_msg_path_is_an_error(capsys: pytest.CaptureFixture[str], tmp_path: object) -> None:
-    assert main(["layout", "environ_msgs/msg/Pth", "--msg-path", "/nonexistent/dir"]) == 1
+    assert main(["layout", "environ_msgs/msg/Pth", "--msg-path", "/nonexistent/dir"]) == 2
     assert "does not exist" in capsys.readouterr().err
 
 
