@@ -16,7 +16,7 @@ from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground import LinkEvent, Sample, open_store
 from uavmesh.ground.schema import ROW_KEYS
 
-from .helpers import pth_series
+from .helpers import pth_series, write_msg_dir
 
 
 def navsatfix(layout: Layout, uav: str, seq: int, t: float, delay: float) -> Sample:
@@ -170,6 +170,23 @@ def test_export_mcap_skips_and_counts_times_beyond_a_ros_stamp(
         stamps = [typestore.deserialize_cdr(m.data, s.name).header.stamp.sec
                   for s, _c, m in make_reader(handle).iter_messages()]
     assert sorted(stamps) == [1000, 2**31 - 1]
+
+
+def test_export_mcap_skips_a_stream_whose_type_is_unknown_here(
+        store_url: str, tmp_path: Path, pth: Layout, capsys: pytest.CaptureFixture[str]) -> None:
+    from uavmesh.msgs import load_typestore
+
+    msgs = write_msg_dir(tmp_path / "msgs")
+    custom = compile_layout(load_typestore([msgs]), "test_msgs/msg/AllTypes")
+    values = tuple(0 for _ in custom.fields)
+    with open_store(store_url) as store:
+        store.write(pth_series(pth, 4) + [Sample(custom, "uav1", "all", 50.0 + i, 50.5 + i, i,
+                                                 values) for i in range(3)])
+    code, _, err = run(capsys, "export", "--db", store_url, "--mcap", str(tmp_path / "a.mcap"))
+    assert code == 0 and "4 messages" in err and "3 rows skipped, 3: /uav1/all: cannot" in err
+    code, _, err = run(capsys, "export", "--db", store_url, "--mcap", str(tmp_path / "b.mcap"),
+                       "--msg-path", str(msgs))
+    assert code == 0 and "7 messages" in err and "skipped" not in err
 
 
 def test_export_csv_gives_streams_distinct_files(store_url: str, tmp_path: Path, pth: Layout,

@@ -4,7 +4,8 @@ MCAP: one channel ``/<uav>/<topic>`` per stream, ``ros2msg`` schemas with the fu
 definition, messages rebuilt from the row fields with the type's layout (dropped fields get
 their defaults, ``header.stamp`` is the sample's GPS time), ``log_time`` the receive time and
 ``publish_time`` the sample time, both in nanoseconds. A row that cannot be written (a time
-outside what a ROS 2 stamp or an MCAP timestamp holds) is skipped and counted, never fatal.
+outside what a ROS 2 stamp or an MCAP timestamp holds) is skipped and counted, never fatal;
+so is a stream whose type the local definitions cannot rebuild (add its ``--msg-path``).
 
 Neither export overwrites an existing file unless told to (``overwrite=True``); a path that
 cannot be written raises :class:`~uavmesh.ground.errors.ExportError` naming it.
@@ -107,7 +108,11 @@ def _write_mcap(handle: Any, store: Store, typestore: Any, skipped: Counter[str]
     schemas: dict[str, int] = {}
     for stream in store.streams():
         spec = store.table_spec(stream.table)
-        layout = layout_for(typestore, spec)
+        try:
+            layout = layout_for(typestore, spec)
+        except ExportError as exc:  # one stream's type must not cost the whole export
+            skipped[f"/{stream.uav}/{stream.topic}: {exc}"] += len(store.stream_rows(stream))
+            continue
         if spec.type not in schemas:
             text, _md5 = typestore.generate_msgdef(spec.type, ros_version=2)
             schemas[spec.type] = writer.register_schema(
