@@ -61,6 +61,8 @@ def build_workspace(root: Path) -> None:
     (root / "full").mkdir()
     (root / "full" / "something").write_text("x", encoding="utf-8")
     (root / "existing.mcap").write_bytes(b"keep me")
+    (root / "full-sensors").mkdir()
+    (root / "full-sensors" / "probe.py").write_text("# mine\n", encoding="utf-8")
     (root / "notsqlite.sqlite").write_text("not a database", encoding="utf-8")
     configs = {
         "ground-latin1.toml": '# caf\xe9 config\n[store]\ndb = "sqlite:///x.sqlite"\n',
@@ -90,6 +92,10 @@ def build_workspace(root: Path) -> None:
         "uav-sensor.toml": 'hostname = "plane1"\n[[sensor]]\nkind = "no.such:Sensor"\n',
         "uav-port.toml": f'hostname = "plane1"\n[log]\ndir = "{root}/flights"\n[radio]\n'
                          f'port = "{root}/no-such-port"\n{GROUND}\n',
+        "uav-key.toml": f'hostname = "plane1"\n[log]\ndir = "{root}/flights"\n[radio]\n'
+                        f'port = "{root}/no-such-port"\n{GROUND}\n'
+                        f'signing_key_file = "{root}/missing.key"\n',
+        "uav-rate.toml": 'hostname = "plane1"\n[[sensor]]\nkind = "sim.pth"\nrate_hz = -1\n',
         "uav-bus.toml": 'hostname = "plane1"\n[bus]\nkind = "zeromq"\n',
         "uav-ground.toml": 'hostname = "plane1"\n[radio]\nport = "x"\nground = "xyz"\n',
     }
@@ -120,6 +126,8 @@ CASES = [
     case("ground-live-no-port", "no-such-port", "ground", "--config", "{w}/ground-port.toml"),
     case("ground-live-capture-under-file", "afile", "ground", "--config",
          "{w}/ground-capture.toml"),
+    case("ground-live-capture-option-under-file", "--capture", "ground", "--config",
+         "{w}/ground-port.toml", "--capture", "{w}/afile/c.jsonl"),
     case("ground-replay-missing", "missing.jsonl", "ground", "--replay", "{w}/missing.jsonl"),
     case("ground-replay-dir", "full", "ground", "--replay", "{w}/full"),
     case("ground-replay-with-capture", "--capture", "ground", "--replay", "{w}/capture.jsonl",
@@ -151,6 +159,7 @@ CASES = [
     case("query-not-sqlite", "notsqlite", "query", "--db", "sqlite:///{w}/notsqlite.sqlite"),
     case("query-store-is-dir", "full", "query", "--db", "sqlite:///{w}/full"),
     case("query-since-text", "--since", "query", "--since", "yesterday", argparse=True),
+    case("query-since-nan", "--since", "query", "--since", "nan", argparse=True),
     case("query-limit-negative", "--limit", "query", "--db", "sqlite:///{w}/store.sqlite",
          "--limit", "-1", argparse=True),
     case("query-json-and-csv", "--csv", "query", "--json", "--csv", argparse=True),
@@ -202,6 +211,9 @@ CASES = [
     case("uav-sensor-unknown", "no.such", "uav", "--config", "{w}/uav-sensor.toml"),
     case("uav-no-port", "no-such-port", "uav", "--config", "{w}/uav-port.toml",
          "--duration", "0.1"),
+    case("uav-signing-key-missing", "missing.key", "uav", "--config", "{w}/uav-key.toml",
+         "--duration", "0.1"),
+    case("uav-sensor-rate", "sensor[0].rate_hz", "uav", "--config", "{w}/uav-rate.toml"),
     case("uav-bus-kind", "bus.kind", "uav", "--config", "{w}/uav-bus.toml"),
     case("uav-ground-address", "radio.ground", "uav", "--config", "{w}/uav-ground.toml"),
     case("uav-duration-0", "--duration", "uav", "--config", "{w}/uav-ok.toml", "--duration",
@@ -214,6 +226,12 @@ CASES = [
          "environ_msgs/msg/Pth", "--topic", "p", "--dir", "{w}/afile/sensors"),
     case("new-sensor-topic", "topic", "new-sensor", "probe", "--type", "environ_msgs/msg/Pth",
          "--topic", "bad,topic", "--dir", "{w}/sensors"),
+    case("new-sensor-exists", "refusing to overwrite", "new-sensor", "probe", "--type",
+         "environ_msgs/msg/Pth", "--topic", "p", "--dir", "{w}/full-sensors"),
+    # mesh
+    case("mesh-dir-under-file", "afile", "mesh", "--node", "g:0,0", "--dir", "{w}/afile/mesh"),
+    case("mesh-np-0", "max_payload", "mesh", "--node", "g:0,0", "--dir", "{w}/m", "--np", "0"),
+    case("mesh-node", "--node", "mesh", "--node", "bad", "--dir", "{w}/m", argparse=True),
     # layout and frame
     case("layout-type", "nope", "layout", "nope/msg/Nothing"),
     case("layout-payload-0", "max payload", "layout", "environ_msgs/msg/Pth", "--max-payload",
@@ -223,12 +241,20 @@ CASES = [
     case("frame-decode-hex", "zz", "frame", "decode", "zz"),
     case("frame-decode-key-file", "missing.key", "frame", "decode", "33", "--key-file",
          "{w}/missing.key", "--source", "0013A20040000001"),
+    case("frame-decode-key-env", "NO_SUCH_VAR", "frame", "decode", "33", "--key-env",
+         "NO_SUCH_VAR", "--source", "0013A20040000001"),
+    case("frame-decode-key-not-hex", "not hex", "frame", "decode", "33", "--key-file",
+         "{w}/afile", "--source", "0013A20040000001"),
     case("frame-encode-code", "code", "frame", "encode", "ack", "--code", "300"),
     # evaluate and mission
     case("evaluate-policy", "nope", "evaluate", "--policy", "nope", "--episodes", "1"),
     case("evaluate-policy-dir", "no-policy", "evaluate", "--policy", "{w}/no-policy",
          "--episodes", "1"),
     case("evaluate-episodes-0", "--episodes", "evaluate", "--episodes", "0"),
+    case("evaluate-workers-0", "--workers", "evaluate", "--workers", "0"),
+    case("evaluate-seed-negative", "--seed", "evaluate", "--seed", "-1"),
+    case("evaluate-plot-under-file", "afile", "evaluate", "--policy", "greedy", "--episodes",
+         "1", "--uavs", "1", "--no-progress", "--plot", "{w}/afile/plots"),
     case("evaluate-preset", "nope", "evaluate", "--preset", "nope", "--episodes", "1"),
     case("evaluate-uavs-0", "--uavs", "evaluate", "--uavs", "0", argparse=True),
     case("mission-out-under-file", "afile", "mission", "--out", "{w}/afile/m", "--quiet"),
@@ -246,6 +272,10 @@ CASES = [
          "sqlite:///{w}/store.sqlite", "--out", "{w}/m5", "--quiet"),
     case("mission-realtime-speed", "--realtime", "mission", "--realtime", "--speed", "3",
          "--out", "{w}/m6", "--quiet"),
+    case("mission-uavs-99", "uavs", "mission", "--uavs", "99", "--out", "{w}/m7", "--quiet"),
+    case("mission-speed-0", "--speed", "mission", "--speed", "0", argparse=True),
+    case("mission-cut-uplink-negative", "--cut-uplink-at", "mission", "--cut-uplink-at", "-1",
+         argparse=True),
     case("mission-duration-0", "--duration", "mission", "--duration", "0", argparse=True),
 ]
 

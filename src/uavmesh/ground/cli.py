@@ -20,6 +20,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _register_export(subparsers)
 
 
+def _finite(text: str) -> float:
+    """A finite number option (no nan, no inf)."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
 def _count(text: str) -> int:
     """A non-negative integer option."""
     try:
@@ -72,8 +85,10 @@ def _register_query(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--uav", metavar="U", help="only this UAV's rows (default: every UAV)")
     parser.add_argument("--topic", metavar="T",
                         help="only this topic's rows (default: every topic)")
-    parser.add_argument("--since", type=float, metavar="S", help="GPS time, seconds")
-    parser.add_argument("--until", type=float, metavar="S", help="GPS time, seconds")
+    parser.add_argument("--since", type=_finite, metavar="S",
+                        help="from this GPS time, seconds (default: the first row)")
+    parser.add_argument("--until", type=_finite, metavar="S",
+                        help="up to this GPS time, seconds (default: the last row)")
     parser.add_argument("--latest", action="store_true", help="only the newest row per stream")
     parser.add_argument("--limit", type=_count, metavar="N",
                         help="at most N rows (default: all)")

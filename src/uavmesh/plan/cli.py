@@ -96,6 +96,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+def _file_above(directory: str) -> str | None:
+    """The nearest existing path at or above ``directory`` when it is not a directory."""
+    from pathlib import Path
+
+    path = Path(directory)
+    above = next((p for p in (path, *path.parents) if p.exists()), None)
+    return str(above) if above is not None and not above.is_dir() else None
+
+
 def _table(rows: list[dict[str, Any]]) -> str:
     head = (
         f"{'policy':<12} {'uavs':>4} {'reward':>18} {'per uav':>8} {'crash':>6} "
@@ -122,6 +131,10 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     if args.seed < 0:
         print("uavmesh evaluate: error: --seed must be >= 0", file=sys.stderr)
+        return EXIT_USAGE
+    if args.plot and _file_above(args.plot):  # before the episodes, not after
+        print(f"uavmesh evaluate: error: --plot {args.plot}: {_file_above(args.plot)} is a file,"
+              " not a directory", file=sys.stderr)
         return EXIT_USAGE
     try:
         preset = get_preset(args.preset)

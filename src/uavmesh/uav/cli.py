@@ -97,7 +97,7 @@ def run_uav(args: argparse.Namespace) -> int:
     from uavmesh.sim import SIMULATOR  # the wiring may reach up: ``[sim]`` runs the simulator
     from uavmesh.uav.config import load_config
     from uavmesh.uav.errors import UavConfigError
-    from uavmesh.uav.node import UavNode, open_radio
+    from uavmesh.uav.node import UavNode, load_signer_for, open_radio
 
     try:
         config = load_config(args.config, SIMULATOR.sensor_kinds)
@@ -122,12 +122,14 @@ def run_uav(args: argparse.Namespace) -> int:
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node: UavNode | None = None
     try:
+        signer = load_signer_for(config)
         transport = open_radio(config)
-    except UavmeshError as exc:  # a port that is not there: the operator's to fix
+    except UavmeshError as exc:  # no such key or port: the operator's to fix
         _error("uav", exc)
         return EXIT_USAGE
     try:
-        node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR)
+        node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR,
+                       signer=signer)
         node.start()
         stop.wait(args.duration)
         return 0
