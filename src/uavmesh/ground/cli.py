@@ -72,7 +72,8 @@ def _register_ground(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-payload", type=int, default=256, metavar="N",
                         help="radio payload limit of the capture's radios (replay; default 256)")
     _msg_path_option(parser)
-    parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no live status line (live) or progress lines (replay)")
     parser.set_defaults(handler=run_ground)
 
 
