@@ -3,19 +3,23 @@
 Each store holds ``streams`` (uav, topic) streams of ``ROWS`` PTH rows each (one seq gap, so
 drops are counted) and one duplicate event per stream. The current :func:`link_stats` (one
 query per data table, events summed once) is compared, in the same run, with the per-stream
-reading it replaced (one ``series`` query per stream, the events rescanned for each stream),
-kept here as the baseline and checked to give the same table.
+reading it replaced (one ``series`` query per stream, the events rescanned for each stream,
+numpy percentiles per stream), kept here as the baseline and checked to give the same table
+(to 1e-12).
 
 Prints one JSON object per result (docs/CONVENTIONS.md). ``--quick`` finishes in under 20 s
 (1,000 streams, baseline on 200); the full run measures 1,000 and 4,000 streams, baseline
-included (minutes: the baseline is quadratic).
+included (the baseline is quadratic: about 30 min for 4,000 streams on a loaded
+2-core machine; ``--streams N`` measures one size).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
+import math
 import sys
 import tempfile
 import time
@@ -27,7 +31,7 @@ import numpy as np
 
 from uavmesh.codec import compile_layout
 from uavmesh.ground.schema import EventKind, LinkEvent, Sample
-from uavmesh.ground.stats import ALL_TOPICS, LinkStats, _line, count_drops, link_stats
+from uavmesh.ground.stats import ALL_TOPICS, LinkStats, count_drops, drop_rate, link_stats
 from uavmesh.ground.store import Store, open_store
 from uavmesh.msgs import load_typestore
 
@@ -53,6 +57,28 @@ def fill_store(store: Store, typestore: Any, streams: int) -> None:
     store.write(samples, events)
 
 
+def _line(uav: str, topic: str, packets: int, drops: int, duplicates: int,
+          delays: list[float], **extra: int) -> LinkStats:
+    """One line as the replaced code computed it (numpy percentiles per call)."""
+    summary: list[float | None] = [None] * 5
+    if delays:
+        array = np.array(delays, dtype=np.float64)
+        summary = [float(np.mean(array)), *map(float, np.percentile(array, [25, 50, 75, 95]))]
+    return LinkStats(uav, topic, packets, drops, drop_rate(packets, drops), duplicates,
+                     *summary, **extra)
+
+
+def same_table(a: list[LinkStats], b: list[LinkStats]) -> bool:
+    def close(x: Any, y: Any) -> bool:
+        if isinstance(x, float) and isinstance(y, float):
+            return math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12)
+        return bool(x == y)
+
+    return len(a) == len(b) and all(
+        close(getattr(x, f.name), getattr(y, f.name))
+        for x, y in zip(a, b, strict=True) for f in dataclasses.fields(LinkStats))
+
+
 def per_stream_link_stats(store: Store) -> list[LinkStats]:
     """The replaced reading: one query per stream, the event totals scanned per stream."""
     totals = store.event_totals()
@@ -67,7 +93,7 @@ def per_stream_link_stats(store: Store) -> list[LinkStats]:
         lines, all_delays = [], []
         for topic in (tp for u, tp in pairs if u == uav):
             series = store.series(uav, topic)
-            delays = np.array([d for _t, _s, d in series], dtype=np.float64)
+            delays = [d for _t, _s, d in series]
             lines.append(_line(uav, topic, len(series),
                                count_drops([(t, s) for t, s, _d in series]),
                                summed(uav, EventKind.DUPLICATE, topic), delays))
@@ -75,7 +101,7 @@ def per_stream_link_stats(store: Store) -> list[LinkStats]:
         out.extend(lines)
         out.append(_line(uav, ALL_TOPICS, sum(s.packets for s in lines),
                          sum(s.drops for s in lines), summed(uav, EventKind.DUPLICATE),
-                         np.concatenate(all_delays) if all_delays else np.empty(0),
+                         [d for delays in all_delays for d in delays],
                          bad_frames=summed(uav, EventKind.BAD_FRAME),
                          unknown_code=summed(uav, EventKind.UNKNOWN_CODE)))
     return out
@@ -107,7 +133,7 @@ def measure(root: Path, typestore: Any, streams: int, baseline_streams: int) -> 
                     raise RuntimeError(f"{count} streams: {len(lines)} lines")
             if count == baseline_streams:
                 before, old_lines = seconds(per_stream_link_stats, store)
-                if count == streams and old_lines != lines:
+                if count == streams and not same_table(old_lines, lines):
                     raise RuntimeError(f"{count} streams: the two readings differ")
     emit(f"link_stats_{streams}_streams", current,
          f"link_stats_per_stream_query_{baseline_streams}_streams", before, "s")

@@ -69,16 +69,27 @@ def drop_rate(packets: int, drops: int) -> float:
     return 100.0 * drops / sent if sent else 0.0
 
 
-def _delay_summary(delays: np.ndarray) -> dict[str, float | None]:
-    if delays.size == 0:
+def percentile(ordered: Sequence[float], q: float) -> float:
+    """The ``q``-th percentile of the sorted, non-empty ``ordered`` by linear interpolation
+    (numpy's default method), without numpy's per-call cost: link-stats takes five per
+    stream, and thousands of streams are common."""
+    position = (len(ordered) - 1) * q / 100.0
+    low = math.floor(position)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
+
+
+def _delay_summary(delays: Sequence[float]) -> dict[str, float | None]:
+    if not delays:
         return dict.fromkeys(("mean", "q1", "median", "q3", "p95"), None)
-    q1, median, q3, p95 = np.percentile(delays, [25, 50, 75, 95])
-    return {"mean": float(np.mean(delays)), "q1": float(q1), "median": float(median),
-            "q3": float(q3), "p95": float(p95)}
+    ordered = sorted(delays)
+    q1, median, q3, p95 = (percentile(ordered, q) for q in (25, 50, 75, 95))
+    return {"mean": math.fsum(ordered) / len(ordered), "q1": q1, "median": median, "q3": q3,
+            "p95": p95}
 
 
 def _line(uav: str, topic: str, packets: int, drops: int, duplicates: int,
-          delays: np.ndarray, **extra: int) -> LinkStats:
+          delays: Sequence[float], **extra: int) -> LinkStats:
     d = _delay_summary(delays)
     return LinkStats(uav, topic, packets, drops, drop_rate(packets, drops), duplicates,
                      d["mean"], d["q1"], d["median"], d["q3"], d["p95"], **extra)
@@ -114,10 +125,10 @@ def link_stats(store: Store) -> list[LinkStats]:
         topics_of.setdefault(uav, []).append(topic)
     out: list[LinkStats] = []
     for uav in sorted(topics_of.keys() | sums.uavs):
-        per_topic: list[tuple[LinkStats, np.ndarray]] = []
+        per_topic: list[tuple[LinkStats, list[float]]] = []
         for topic in topics_of.get(uav, []):
             series = series_of.get((uav, topic), [])
-            delays = np.array([d for _t, _s, d in series], dtype=np.float64)
+            delays = [d for _t, _s, d in series]
             line = _line(uav, topic, len(series), count_drops([(t, s) for t, s, _d in series]),
                          sums.stream(uav, topic, EventKind.DUPLICATE), delays)
             per_topic.append((line, delays))
@@ -126,10 +137,10 @@ def link_stats(store: Store) -> list[LinkStats]:
     return out
 
 
-def _uav_line(uav: str, per_topic: Iterable[tuple[LinkStats, np.ndarray]],
+def _uav_line(uav: str, per_topic: Iterable[tuple[LinkStats, list[float]]],
               sums: _EventSums) -> LinkStats:
     lines = list(per_topic)
-    delays = (np.concatenate([d for _, d in lines]) if lines else np.empty(0))
+    delays = [d for _, topic_delays in lines for d in topic_delays]
     return _line(
         uav, ALL_TOPICS, sum(s.packets for s, _ in lines), sum(s.drops for s, _ in lines),
         sums.uav(uav, EventKind.DUPLICATE), delays,
