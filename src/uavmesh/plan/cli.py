@@ -58,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--policy",
         type=_names,
         default=["greedy", "lawnmower", "random"],
-        metavar="NAME|PATH[,...]",
+        metavar="NAME|DIR[,...]",
         help=f"{', '.join(policy_names())} (sac: the shipped policy of --preset) or a trained "
         "policy directory; comma-separated (default: greedy,lawnmower,random)",
     )
@@ -106,6 +106,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
+def _file_above(directory: str) -> str | None:
+    """The nearest existing path at or above ``directory`` when it is not a directory."""
+    from pathlib import Path
+
+    path = Path(directory)
+    above = next((p for p in (path, *path.parents) if p.exists()), None)
+    return str(above) if above is not None and not above.is_dir() else None
+
+
 def _table(rows: list[dict[str, Any]]) -> str:
     head = (
         f"{'policy':<12} {'uavs':>4} {'reward':>18} {'per uav':>8} {'crash':>6} "
@@ -147,10 +156,14 @@ def run(args: argparse.Namespace) -> int:
     from uavmesh.plan.registry import PolicySpec, build_policy
 
     if args.episodes < 1 or args.workers < 1:
-        print("uavmesh evaluate: --episodes and --workers must be >= 1", file=sys.stderr)
+        print("uavmesh evaluate: error: --episodes and --workers must be >= 1", file=sys.stderr)
         return EXIT_USAGE
     if args.seed < 0:
-        print("uavmesh evaluate: --seed must be >= 0", file=sys.stderr)
+        print("uavmesh evaluate: error: --seed must be >= 0", file=sys.stderr)
+        return EXIT_USAGE
+    if args.plot and _file_above(args.plot):  # before the episodes, not after
+        print(f"uavmesh evaluate: error: --plot {args.plot}: {_file_above(args.plot)} is a file,"
+              " not a directory", file=sys.stderr)
         return EXIT_USAGE
     if args.ray is not None and args.workers != 1:
         print("uavmesh evaluate: give --ray or --workers, not both", file=sys.stderr)
@@ -165,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
             spec = PolicySpec(preset, window=not args.full_map)
             make_planner([build_policy(name, spec)], args.turn_taking)
     except PlanError as exc:
-        print(f"uavmesh evaluate: {exc}", file=sys.stderr)
+        print(f"uavmesh evaluate: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
     from tqdm import tqdm

@@ -80,6 +80,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     new.set_defaults(handler=run_new_sensor)
 
 
+def _log_dir_problem(flight_dir: Path) -> str | None:
+    """Why the flight-log folder cannot be created and written (None: it can)."""
+    import os
+
+    try:
+        flight_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"cannot create {flight_dir}: {exc.strerror or exc}"
+    if not os.access(flight_dir, os.W_OK | os.X_OK):
+        return f"{flight_dir} is not writable"
+    return None
+
+
+def _at(path: Path, exc: Exception) -> str:
+    """``exc``'s message, led by ``path`` unless it already names it."""
+    message = str(exc)
+    return message if message.startswith(str(path)) else f"{path}: {message}"
+
+
 def _error(command: str, message: object) -> None:
     print(f"uavmesh {command}: error: {message}", file=sys.stderr)
 
@@ -94,19 +113,23 @@ def run_uav(args: argparse.Namespace) -> int:
     from uavmesh.sim import SIMULATOR  # the wiring may reach up: ``[sim]`` runs the simulator
     from uavmesh.uav.config import load_config
     from uavmesh.uav.errors import UavConfigError
-    from uavmesh.uav.node import UavNode, open_radio
+    from uavmesh.uav.node import UavNode, load_signer_for, open_radio
     from uavmesh.uav.status import StatusWriter, write_status
 
     try:
         config = load_config(args.config, SIMULATOR.sensor_kinds)
     except UavConfigError as exc:
-        _error("uav", f"{args.config}: {exc}")
+        _error("uav", _at(args.config, exc))
         return EXIT_USAGE
     if args.check:
         print(json.dumps({"config": str(args.config), "hostname": config.hostname, "ok": True}))
         return 0
     if args.duration is not None and not args.duration > 0:
         _error("uav", "--duration must be > 0")
+        return EXIT_USAGE
+    problem = _log_dir_problem(config.log.dir / config.hostname)
+    if config.log.enabled and problem:
+        _error("uav", f"{args.config}: log.dir: {problem}")
         return EXIT_USAGE
     stop = threading.Event()
 
@@ -118,7 +141,14 @@ def run_uav(args: argparse.Namespace) -> int:
     status: StatusWriter | None = None
     follower: ClockFollower | None = None
     try:
+        signer = load_signer_for(config)
         transport = open_radio(config)
+    except UavmeshError as exc:  # no such key or port: the operator's to fix
+        _error("uav", exc)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        return EXIT_USAGE
+    try:
         if args.clock is not None:
             if args.status is not None:
                 write_status(args.status, {"hostname": config.hostname, "phase": "ready"})
@@ -127,7 +157,7 @@ def run_uav(args: argparse.Namespace) -> int:
             follower = ClockFollower(args.clock)
         clock = follower.start() if follower is not None else None
         node = UavNode(config, transport=transport, own_transport=True, simulator=SIMULATOR,
-                       clock=clock)
+                       clock=clock, signer=signer)
         if args.status is not None:
             status = StatusWriter(node, args.status)
         node.start()
