@@ -4,6 +4,7 @@ planned from rows on a stand-in station, and the ``ground.toml`` a mission write
 from __future__ import annotations
 
 import math
+import time
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -149,3 +150,33 @@ def test_a_missions_ground_toml_runs_the_same_plan(tmp_path: Path) -> None:
     lat, lon, _alt = mission.origin
     assert setup.frame.to_cells(lat, lon) == pytest.approx((0.0, 0.0), abs=1e-9)
     assert load_config(path).store.db == mission.db
+
+
+def test_the_station_planner_shows_its_map_belief_and_plans_in_the_live_views() -> None:
+    from uavmesh.dashboard import LiveState
+
+    gps0 = 1_400_000_000.0
+    clock = ManualClock(gps_to_unix(gps0))
+    setup = plan_setup(config(), "lawnmower")
+    assert setup is not None
+    planner = StationPlanner(setup, load_typestore(), clock)
+    station, live = FakeStation(), LiveState()
+    planner.start(station, live)
+    try:
+        assert live.map_view()["grid"]["width"] == setup.preset.shape[0]
+        assert live.parts(["belief"])["belief"] is not None  # the prior, announced at once
+        for k in range(8):
+            t = gps0 - 4.0 + 0.5 * k
+            lat, lon = setup.frame.to_geodetic(20.0 + k, 20.0)
+            station.store(Row("uav1", "gps/fix", FIX_TYPE, t, t + 0.1, 0.1, k,
+                              {"latitude": lat, "longitude": lon, "altitude": 500.0}))
+        assert planner.loop is not None
+        planner.loop.run_round(gps0, gps0 + 1.0, 0)
+        deadline = time.monotonic() + 10.0
+        while "uav1" not in live.parts(["plans"])["plans"] and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        planner.stop()
+    plans = live.parts(["plans", "progress"])
+    assert list(plans["plans"]) == ["uav1"]  # uav2 sent no fix: no plan to draw
+    assert plans["progress"]["rounds"] == 1

@@ -35,7 +35,8 @@ PLAIN_STATUS_EVERY = 10
 class StationTask(Protocol):
     """Work that runs on the live station (``uavmesh ground --plan``: the planner loop)."""
 
-    def start(self, station: Any) -> None: ...
+    def start(self, station: Any, live: Any = None) -> None:
+        """Begin on the running ``station``; ``live``: the live views' sink, or None."""
 
     def stop(self) -> None: ...
 
@@ -238,13 +239,13 @@ def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None,
                 limits=config.session_limits(),
             ) as station, \
             _stop_on_signals() as stop, \
-            (views(store) if views is not None else nullcontext()):
+            (views(store) if views is not None else nullcontext()) as sink:
         log.info("ground station up: radio %s, store %s, capture %s", config.radio.port,
                  store.url, capture or "off")
         if task is None:
             _status_loop(station, stop, quiet=args.quiet)
             return 0
-        task.start(station)
+        task.start(station, sink)
         try:
             _status_loop(station, stop, quiet=args.quiet, extra=task.status_line)
         finally:

@@ -21,6 +21,7 @@ moment the planner starts.
 from __future__ import annotations
 
 import logging
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +32,7 @@ from uavmesh.ground.config import GroundConfig, MapConfig, PlanConfig
 from uavmesh.ground.errors import GroundConfigError
 from uavmesh.ground.feed import Subscription
 from uavmesh.mission.config import ROUND_STEPS, MissionConfig
+from uavmesh.mission.live import LivePublisher
 from uavmesh.mission.loop import LoopSettings, PlannerLoop, Uplink
 from uavmesh.mission.monitor import LinkMonitor
 from uavmesh.mission.picture import GroundPicture
@@ -44,6 +46,8 @@ from uavmesh.world.sensors import CELL_M, GeoOrigin
 __all__ = ["PlanSetup", "StationPlanner", "ground_document", "plan_sections", "plan_setup"]
 
 log = logging.getLogger(__name__)
+
+PUBLISH_INTERVAL_S = 0.5  # how often the live views get the belief, plans and rounds
 
 
 @dataclass(frozen=True)
@@ -124,9 +128,12 @@ class StationPlanner:
         self.monitor = LinkMonitor(setup.hostnames)
         self.loop: PlannerLoop | None = None
         self._subscriptions: list[Subscription] = []
+        self._stopped = threading.Event()
+        self._publishing: threading.Thread | None = None
 
-    def start(self, station: Uplink) -> None:
-        """Plan for the fleet on ``station`` from now on (the first round is a second away)."""
+    def start(self, station: Uplink, live: Any = None) -> None:
+        """Plan for the fleet on ``station`` from now on (the first round is a second away);
+        with ``live`` (a :class:`~uavmesh.dashboard.LiveSink`), show the belief and plans."""
         s = self.setup
         picture = GroundPicture(s.preset, self.prior, s.frame, s.hostnames,
                                 unix_to_gps(self.clock.now()))
@@ -134,11 +141,30 @@ class StationPlanner:
                                 self.clock, latency=self.monitor.latency)
         self._subscriptions = [station.subscribe(self.monitor.on_row), self.loop.listen(station)]
         self.loop.start()
+        if live is not None:
+            self._publish_to(LivePublisher(live, picture, self.loop, self.clock, picture.gps0))
         log.info("planning for %s with %s on a %dx%d map of %g m cells", ", ".join(s.hostnames),
                  s.policy, *s.preset.shape, s.frame.cell_m)
 
+    def _publish_to(self, publisher: LivePublisher) -> None:
+        publisher.announce()
+
+        def run() -> None:
+            while not self._stopped.wait(PUBLISH_INTERVAL_S):
+                loop = self.loop
+                rounds = loop.stats.rounds if loop is not None else 0
+                statuses = {} if loop is None or loop.error is None else \
+                    {uav: "plan failed" for uav in self.setup.hostnames}
+                publisher.tick(statuses, {"rounds": rounds})
+
+        self._publishing = threading.Thread(target=run, name="plan-live", daemon=True)
+        self._publishing.start()
+
     def stop(self) -> None:
         """No more plans: the aircraft loiter once their last plan ends."""
+        self._stopped.set()
+        if self._publishing is not None:
+            self._publishing.join(timeout=2.0)
         if self.loop is not None:
             self.loop.stop()
         for sub in self._subscriptions:

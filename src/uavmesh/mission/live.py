@@ -40,12 +40,17 @@ class LivePublisher:
 
     def start(self, store: Any) -> Any:
         """Announce the map; return the feed subscription (close it at the end)."""
+        self.announce()
+        return store.feed.subscribe(self.sink.on_row)
+
+    def announce(self) -> None:
+        """The clock, the map and the prior belief (where the rows already reach the sink:
+        ``uavmesh ground``'s views follow the store themselves)."""
         shape = self.picture.preset.shape
         self.sink.set_clock(lambda: unix_to_gps(self.clock.now()))
         self.sink.set_map(MapGrid(shape[0], shape[1], cell_m=self.picture.frame.cell_m,
                                   to_cells=self.picture.frame.to_cells))
         self.sink.set_belief(np.array(self.picture.belief.confidence))
-        return store.feed.subscribe(self.sink.on_row)
 
     def tick(self, statuses: Mapping[str, str], progress: Mapping[str, float | None],
              *, force: bool = False) -> None:
