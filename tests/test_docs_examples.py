@@ -22,7 +22,9 @@ An HTML comment right before a block (invisible on GitHub and in the built docs)
   gives the first occurrence V1, the second V2 (the last value repeats);
 - ``interrupt="S"`` (console) is for a command that runs until Ctrl-C: it gets SIGINT once
   it has printed the output shown (after S seconds at the latest);
-- ``skip="why"`` leaves the block out (it needs hardware); the reason is listed on failure;
+- ``skip="why"`` leaves the block out (it needs hardware or installs packages);
+- ``same-as="docs/PAGE.md"``: the block is a copy of one there, which runs; only the copy
+  is checked;
 - ``slow`` marks the document's test ``slow``.
 """
 
@@ -126,7 +128,7 @@ class Rewriter:
     """Applies a block's directive to its ``uavmesh`` commands."""
 
     def __init__(self, options: dict[str, str]) -> None:
-        reserved = {"set", "interrupt", "skip", "slow"}
+        reserved = {"set", "interrupt", "skip", "slow", "same-as"}
         self.append = {key: value for key, value in options.items() if key not in reserved}
         self.values: dict[str, list[str]] = {}
         pairs = shlex.split(options.get("set", ""))
@@ -329,7 +331,7 @@ def test_document_examples_run(path: Path, tmp_path: Path, shell_env: dict[str, 
     work = tmp_path / "work"
     work.mkdir()
     for block in shell_blocks(path):
-        if "skip" not in block.options:
+        if "skip" not in block.options and "same-as" not in block.options:
             run_block(block, work, shell_env)
 
 
@@ -338,6 +340,16 @@ def test_every_skip_says_why() -> None:
         for block in shell_blocks(path):
             if "skip" in block.options:
                 assert block.options["skip"], f"{path.name} {block.where}: skip without a reason"
+
+
+def test_copies_match_the_blocks_that_run() -> None:
+    for path in DOCUMENTS:
+        for block in shell_blocks(path):
+            if "same-as" in block.options:
+                original = [b.code for b in shell_blocks(ROOT / block.options["same-as"])]
+                assert block.code in original, (
+                    f"{path.name} {block.where}: differs from its original in "
+                    f"{block.options['same-as']}")
 
 
 def test_rewriter_drops_install_steps_and_shortens_commands() -> None:
