@@ -2,6 +2,11 @@ site_name: uavmesh
 site_description: Real-time contaminant mapping for fleets of fixed-wing sensing UAVs over an XBee DigiMesh mesh
 docs_dir: docs
 strict: true
+validation:  # with strict, a broken link or anchor fails the build
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 theme:
   name: mkdocs
 nav:
@@ -22,6 +27,7 @@ nav:
       - uavmesh.codec: api/codec.md
       - uavmesh.link: api/link.md
       - uavmesh.radio: api/radio.md
+      - uavmesh.radio.emulator: api/radio-emulator.md
       - uavmesh.uav: api/uav.md
       - uavmesh.ground: api/ground.md
       - uavmesh.world: api/world.md

@@ -1,4 +1,4 @@
-"""The dependency rule of DESIGN's package layout, checked on the source of every module.
+"""The dependency rule of the package layout (docs/index.md), checked on the source of every module.
 
 A package may import the packages it sits on, everything those may import, and the bottom
 (errors, messages, time). ``cli.py`` modules are the wiring and may reach up.

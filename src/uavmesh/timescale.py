@@ -1,4 +1,5 @@
-"""GPS time, the one time scale on the wire (DESIGN §2): seconds since 1980-01-06, no leap seconds.
+"""GPS time, the one time scale on the wire (docs/wire-format.md): seconds since 1980-01-06,
+no leap seconds.
 
 Every layer that turns a system clock reading into wire time uses these, so the UAV's sample
 times and the ground station's receive times are on the same scale and delays are true.

@@ -1,4 +1,4 @@
-"""Frames of DESIGN §2: byte-exact encoding, strict never-raising decoding."""
+"""Frames of docs/wire-format.md: byte-exact encoding, strict never-raising decoding."""
 
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ LOITER = SafeLoiter((100, 50))
 
 
 def reference_roll(plans: list[Plan], lost: set[Plan], t: float) -> float | None:
-    """DESIGN: the newest plan (in send order) flying at ``t`` and not lost commands it."""
+    """The rule: the newest plan (in send order) flying at ``t`` and not lost commands it."""
     for plan in reversed(plans):
         roll = plan.roll_at(t)
         if roll is not None and plan not in lost:

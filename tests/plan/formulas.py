@@ -1,4 +1,4 @@
-"""An independent, literal implementation of the DESIGN §6 formulas for checking the env.
+"""An independent, literal implementation of the formulas of docs/planning.md for checking the env.
 
 Whole-map, straightforward numpy: no boxes, no caches, no shared code with uavmesh.plan.
 """
@@ -41,7 +41,7 @@ class FormulaWorld:
     crashed: bool = False
 
     def step(self, action: float) -> tuple[float, bool, bool]:
-        """(reward, terminated, truncated) of one step, per DESIGN §6."""
+        """(reward, terminated, truncated) of one step, per docs/planning.md."""
         p = self.preset
         phi = max(-1.0, min(1.0, action)) * math.radians(p.max_roll_deg)
         self.psi += p.gravity / p.speed * math.tan(phi) * p.dt  # yaw first

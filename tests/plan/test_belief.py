@@ -1,4 +1,4 @@
-"""BeliefMap: footprint, update, decay, entropy and gain against the DESIGN formulas."""
+"""BeliefMap: footprint, update, decay, entropy and gain against docs/planning.md's formulas."""
 
 from __future__ import annotations
 

@@ -42,7 +42,7 @@ def test_checkers_and_spaces(preset: str, window: bool) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the checkers' warnings count as failures
         gym_check_env(env.unwrapped, skip_render_check=True)
-        # The float32 image is by design (DESIGN §6; SAC uses normalize_images=False).
+        # The float32 image is by design (docs/planning.md; SAC uses normalize_images=False).
         warnings.filterwarnings("ignore", message=".*is an image but")
         sb3_check_env(env.unwrapped, warn=True)
     env.close()

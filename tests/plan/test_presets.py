@@ -1,4 +1,4 @@
-"""Preset numbers (DESIGN §6)."""
+"""Preset numbers (docs/planning.md)."""
 
 from __future__ import annotations
 

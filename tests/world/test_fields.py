@@ -1,4 +1,4 @@
-"""Wind and confidence field generators (DESIGN §6)."""
+"""Wind and confidence field generators (docs/planning.md)."""
 
 from __future__ import annotations
 

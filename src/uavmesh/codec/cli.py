@@ -14,7 +14,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser = subparsers.add_parser(
         "layout",
         help="show the compact wire layout of a ROS 2 message type",
-        description="Compile a message type into its wire layout (DESIGN §1) and print it.",
+        description="Compile a message type into its wire layout (docs/layout.md) and print it.",
     )
     parser.add_argument("type", metavar="TYPE", help="message type, e.g. environ_msgs/msg/Pth")
     parser.add_argument(

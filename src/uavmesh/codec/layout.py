@@ -1,4 +1,4 @@
-"""Compile a ROS 2 message type into a compact little-endian ``struct`` layout (DESIGN §1).
+"""Compile a ROS 2 message type into a compact little-endian ``struct`` layout (docs/layout.md).
 
 The layout is compiled once per type. Packing and unpacking run generated straight-line code
 (as rosbags does for CDR), so the per-message cost is one ``struct`` call plus attribute access.

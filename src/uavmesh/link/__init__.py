@@ -1,4 +1,4 @@
-"""Wire protocol frames and the link sessions (DESIGN §2).
+"""Wire protocol frames and the link sessions (docs/wire-format.md).
 
 - :mod:`~uavmesh.link.frames`: the six frames, byte-exact ``encode`` / never-raising ``decode``.
 - :mod:`~uavmesh.link.signing`: the optional 8-byte HMAC trailer and key loading.

@@ -1,4 +1,4 @@
-"""``uavmesh frame``: decode and encode wire frames (DESIGN §2), make signing keys."""
+"""``uavmesh frame``: decode and encode wire frames (docs/wire-format.md), make signing keys."""
 
 from __future__ import annotations
 
@@ -24,7 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "frame",
         help="decode or encode radio frames, make signing keys",
-        description="Decode and encode the frames of the uavmesh wire protocol (DESIGN §2).",
+        description="Decode and encode the frames of the uavmesh wire protocol "
+                    "(docs/wire-format.md).",
     )
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     _add_decode(actions)

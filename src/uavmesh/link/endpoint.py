@@ -1,6 +1,6 @@
 """One radio node running both roles: a receiver for what peers send it, a sender per peer.
 
-Data flows both ways over the same handshake (DESIGN §2): the UAV sends samples to the
+Data flows both ways over the same handshake (docs/wire-format.md): the UAV sends samples to the
 ground; the ground sends plans to each UAV. Each direction has a *sender* (a
 :class:`~uavmesh.link.sender.SenderSession`: hostname, specs, back-off, data) and a
 *receiver* (a :class:`~uavmesh.link.receiver.ReceiverSession`: registrations, acks,

@@ -1,4 +1,4 @@
-"""The six frames that cross the radio (DESIGN §2): build, encode and decode them byte-exactly.
+"""The six frames that cross the radio (docs/wire-format.md): build, encode, decode them exactly.
 
 Byte 0 says what a frame is. ``0x30``-``0x33`` (ASCII ``'0'``-``'3'``) start control frames;
 ``0``-``3`` are reserved; every other value is the sensor code of a data frame.

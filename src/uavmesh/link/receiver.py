@@ -1,4 +1,4 @@
-"""The receiver role (DESIGN §2 session rules): what a ground station does with received frames.
+"""The receiver role (docs/wire-format.md, session rules): what a ground station does with frames.
 
 Pure and clock-injected: feed it every received payload with :meth:`ReceiverSession.receive`
 (or decoded frames with :meth:`~ReceiverSession.handle`); each call returns a :class:`Received`

@@ -1,4 +1,4 @@
-"""The sender role (DESIGN §2 session rules): what a UAV sends its ground station.
+"""The sender role (docs/wire-format.md, session rules): what a UAV sends its ground station.
 
 Pure and clock-injected: no I/O, no threads. The owner
 

@@ -1,4 +1,4 @@
-"""Optional frame signing (DESIGN §2): an 8-byte HMAC-SHA256 trailer on every frame.
+"""Optional frame signing (docs/wire-format.md): an 8-byte HMAC-SHA256 trailer on every frame.
 
 The tag is the first 8 bytes of ``HMAC-SHA256(key, source || frame)`` where ``source`` is the
 sender's 64-bit radio address, big-endian. Binding the address means a frame recorded from

@@ -20,7 +20,7 @@ __all__ = ["MAX_SPEED", "MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode"]
 ViewMode = Literal["auto", "tty", "plain", "off"]
 
 ROUND_STEPS = 10
-"""Steps of one planning round (H, DESIGN §6); a ``RollPlan`` carries exactly this many rolls."""
+"""Steps of one planning round (H, docs/planning.md); a ``RollPlan`` carries this many rolls."""
 MAX_UAVS = 16
 MAX_SPEED = 100.0
 """The fastest a mission may run (``--speed max``: as fast as the machine keeps up)."""

@@ -6,7 +6,7 @@ position at its sample time (interpolated between the fixes around it; a sample 
 the last fix waits up to ``hold_s`` for the next one) and applied to the planner's
 :class:`~uavmesh.plan.BeliefMap` as a footprint measurement with the measured wind; Gas
 samples are located the same way and kept for the plume estimate. The belief decays once per
-planner step of mission time (DESIGN §6), the same as the planner's prediction; a
+planner step of mission time (docs/planning.md), the same as the planner's prediction; a
 measurement's footprint is applied when it is located (its few steps of age are ignored).
 The wind estimate is a GP fitted to the located winds (:func:`uavmesh.plan.fit_wind`).
 """

@@ -1,4 +1,4 @@
-"""The ground-side planner: one round of roll plans for the whole fleet (DESIGN §6).
+"""The ground-side planner: one round of roll plans for the whole fleet (docs/planning.md).
 
 Each round is planned on a fresh *planning world* (:class:`~uavmesh.plan.ExplorationSim`)
 built from what the ground knows: the belief from the received winds, the GP wind estimate
@@ -23,7 +23,7 @@ followed by the on-board loiter (:class:`~uavmesh.sim.failsafe.SafeLoiter`, whic
 what the aircraft flies when no newer plan arrives), it must stay on the map. A plan that
 does not is cut after its longest prefix that does, and finished with the loiter's rolls --
 so an aircraft whose uplink is lost after any plan stays on the map, and a baseline that
-would fly off the map (greedy, DESIGN §6) is turned back instead.
+would fly off the map (greedy, docs/planning.md) is turned back instead.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The simulated world of a mission: true wind, gas plume, prior belief and starts.
 
 Everything is drawn from the mission seed, so a mission is reproducible. The wind is the
-preset's random field (DESIGN §6); the aircraft's wind probes read it through a dense grid
+preset's random field (docs/planning.md); the aircraft's wind probes read it through a dense grid
 (bilinear between cell centres, equal to the spline on them), which costs microseconds per
 sample instead of a spline solve. The plume's source sits upwind of the map centre, so the
 plume crosses the map whatever the wind's direction.

@@ -1,4 +1,4 @@
-"""The planner's exploration POMDP, baselines and evaluation (DESIGN §6).
+"""The planner's exploration POMDP, baselines and evaluation (docs/planning.md).
 
 Importing this package registers ``uavmesh/Exploration-v0`` with Gymnasium. Heavier parts
 (the PettingZoo env, the evaluation) load on first use.

@@ -1,4 +1,4 @@
-"""Fixed-wing kinematics of the planner (DESIGN §6): constant speed, roll sets the turn rate.
+"""Fixed-wing kinematics of the planner (docs/planning.md): constant speed, roll sets the turn rate.
 
 One step of ``dt`` updates the yaw first, then the position with the new yaw::
 
@@ -20,7 +20,7 @@ __all__ = ["MAX_ROLL", "MAX_ROLL_DEG", "Aircraft", "cell_of", "on_map", "wrap_an
 
 TWO_PI = 2.0 * math.pi
 MAX_ROLL_DEG = 40.0
-"""The aircraft's roll limit in degrees (DESIGN §6): an action of +-1 is this roll."""
+"""The aircraft's roll limit in degrees (docs/planning.md): an action of +-1 is this roll."""
 MAX_ROLL = math.radians(MAX_ROLL_DEG)
 """The roll limit in radians."""
 

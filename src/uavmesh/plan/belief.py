@@ -1,4 +1,4 @@
-"""The belief (confidence) map and its measurement model (DESIGN §6).
+"""The belief (confidence) map and its measurement model (docs/planning.md).
 
 ``c[x, y]`` is the confidence that cell ``(x, y)``'s wind is known. A measurement in cell
 ``(cx, cy)`` with true wind ``(u, v)`` there lays a Gaussian footprint over the map::

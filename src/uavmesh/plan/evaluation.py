@@ -1,4 +1,4 @@
-"""Evaluation harness: policies x UAV counts over fixed, reproducible episodes (DESIGN §6).
+"""Evaluation harness: policies x UAV counts over fixed, reproducible episodes (docs/planning.md).
 
 Episode ``e`` of seed ``S`` draws its world (wind, prior confidence, starts) from
 ``SeedSequence(S, spawn_key=(e, 0))``, so every policy and every UAV count flies the same

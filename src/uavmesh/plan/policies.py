@@ -9,7 +9,7 @@ ranks UAVs by ``Q(s_i, pi(s_i))``.
 
 A **planner** turns the policies of all UAVs into one step's actions over the shared
 belief. :class:`IndependentPlanner` is "no turn-taking": every live UAV acts on the same
-current belief. A turn-taking planner (DESIGN §6: rounds of H = 10 steps, UAVs ranked by
+current belief. A turn-taking planner (docs/planning.md: rounds of H = 10 steps, UAVs ranked by
 the critic, each plans H steps on a copy of the world -- :meth:`ExplorationSim.copy` -- into
 which the earlier UAVs' predicted footprints were written) implements the same
 :class:`Planner` protocol and keeps its round's plan between calls.

@@ -1,4 +1,4 @@
-"""The numbers of the exploration POMDP, one frozen :class:`Preset` per variant (DESIGN §6).
+"""The numbers of the exploration POMDP, one frozen :class:`Preset` per variant (docs/planning.md).
 
 ========================  =============================  ==================================
 quantity                  ``uavmesh`` (default)          ``thesis-2022``

@@ -1,4 +1,4 @@
-"""The exploration world: one or more UAVs over one shared belief map (DESIGN §6).
+"""The exploration world: one or more UAVs over one shared belief map (docs/planning.md).
 
 :class:`ExplorationSim` is the single source of the POMDP's dynamics; the Gymnasium env
 (:mod:`uavmesh.plan.env`), the PettingZoo env (:mod:`uavmesh.plan.multi`), the baselines

@@ -14,8 +14,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser = subparsers.add_parser(
         "train",
         help="train a Soft Actor-Critic planner and export it to ONNX",
-        description="Stable-Baselines3 SAC with the thesis hyperparameters (DESIGN §6); writes "
-        "checkpoints, eval.jsonl, training.png and actor.onnx/critic.onnx/policy.json to --out.",
+        description="Stable-Baselines3 SAC with the thesis hyperparameters (docs/planning.md); "
+        "writes checkpoints, eval.jsonl, training.png and actor.onnx/critic.onnx/policy.json to "
+        "--out.",
     )
     parser.add_argument("--preset", default="uavmesh", choices=["uavmesh", "thesis-2022"])
     view = parser.add_mutually_exclusive_group()

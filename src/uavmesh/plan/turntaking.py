@@ -1,4 +1,4 @@
-"""Turn-taking multi-UAV planning (DESIGN §6).
+"""Turn-taking multi-UAV planning (docs/planning.md).
 
 Planning proceeds in rounds of ``H`` steps. At a round's start the planner copies the world
 into a shared *predicted* belief. While UAVs remain to plan, each is scored by its critic

@@ -1,6 +1,6 @@
 """Simulated aircraft and sensors: what ``[sim]`` in a node's configuration runs.
 
-Above ``uav``, ``world`` and ``plan``, below ``mission`` (DESIGN layout). The flight is the
+Above ``uav``, ``world`` and ``plan``, below ``mission`` (docs/index.md). The flight is the
 planner's own aircraft (:class:`SimFlight`, flying uplinked ``RollPlan`` messages); the
 sensors (:class:`SimGps`, :class:`SimPth`, :class:`SimWind`, :class:`SimGas`) read the
 world's atmosphere at the aircraft. A node runs them when given :data:`SIMULATOR`::

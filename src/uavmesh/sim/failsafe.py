@@ -7,7 +7,7 @@ does. The law is a pure function of the flight state, so the ground planner pred
 exactly (:mod:`uavmesh.mission.predict`) and the simulated flight flies it
 (:attr:`uavmesh.sim.SimFlight.fallback`).
 
-Turn radius in the planner's kinematics (DESIGN §6): ``R = v^2 / (g tan(roll))`` in cells
+Turn radius in the planner's kinematics (docs/planning.md): ``R = v^2 / (g tan(roll))`` in cells
 (0.7 cells at 30°), so a loiter needs little room.
 """
 

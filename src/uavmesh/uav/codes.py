@@ -1,7 +1,7 @@
 """Sensor codes, stable per hostname and topic across restarts (persisted in the flight directory).
 
-Codes are 4-255 except 48-51 (ASCII '0'-'3', the control frames) — DESIGN §2. The table is a
-small JSON file, ``<log dir>/<hostname>/codes.json``, rewritten atomically when a code is
+Codes are 4-255 except 48-51 (ASCII '0'-'3', the control frames; docs/wire-format.md). The table
+is a small JSON file, ``<log dir>/<hostname>/codes.json``, rewritten atomically when a code is
 assigned, so a restarted node gives each topic the code the ground station already knows.
 """
 

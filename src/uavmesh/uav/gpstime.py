@@ -1,4 +1,4 @@
-"""GPS time from PPS time references (DESIGN §4).
+"""GPS time from PPS time references (docs/uav.md).
 
 A GPS receiver's pulse-per-second gives *time references*: the system time at the PPS edge and
 the GPS time of that pulse. Any system time converts to GPS time by linear interpolation

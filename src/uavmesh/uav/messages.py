@@ -28,7 +28,7 @@ def time_seconds(stamp: Any) -> float:
 
 
 def has_header(typestore: Typestore, type_name: str) -> bool:
-    """Whether ``type_name``'s first field is a ``std_msgs/Header header`` (DESIGN §1)."""
+    """Whether ``type_name``'s first field is a ``std_msgs/Header header`` (docs/layout.md)."""
     fields = typestore.fielddefs[type_name][1]
     return any(
         name == "header" and node == Nodetype.NAME and detail == HEADER_TYPE

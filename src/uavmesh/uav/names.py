@@ -1,4 +1,4 @@
-"""Names: hostnames and topics (DESIGN §2) and their ROS 2 / DDS spellings."""
+"""Names: hostnames and topics (docs/wire-format.md) and their ROS 2 / DDS spellings."""
 
 from __future__ import annotations
 

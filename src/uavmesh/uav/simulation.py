@@ -1,7 +1,7 @@
 """The hook through which a higher layer simulates a node's aircraft and sensors.
 
 ``uav`` is the on-board runtime and imports nothing of the simulation (``world``, ``plan``,
-``sim``; DESIGN layout). A node whose configuration has ``[sim]`` or ``sim.*`` sensors is
+``sim``; docs/index.md). A node whose configuration has ``[sim]`` or ``sim.*`` sensors is
 given a :class:`Simulator` instead — :data:`uavmesh.sim.SIMULATOR`, passed in by the wiring
 (``uavmesh uav``, the mission's fleet) — which names the simulated sensor kinds and builds
 the node's simulation.

@@ -1,4 +1,4 @@
-"""Simulated atmosphere for the planner and the UAV simulator (DESIGN §6).
+"""Simulated atmosphere for the planner and the UAV simulator (docs/planning.md).
 
 * :class:`WindField` -- static or time-varying wind ``(2, X, Y)`` from sparse random control
   points and a cubic spline; :meth:`WindField.sample` reads it at any point.

@@ -1,4 +1,4 @@
-"""Wind and confidence fields on the planner's cell grid (DESIGN §6).
+"""Wind and confidence fields on the planner's cell grid (docs/planning.md).
 
 Maps are arrays indexed ``[x, y]`` of shape ``(X, Y)``; cell ``(i, j)`` is centred on the
 integer coordinates ``(i, j)``, so the map covers ``[-0.5, X - 0.5) x [-0.5, Y - 0.5)``.
@@ -162,7 +162,7 @@ class WindField:
     Build one::
 
         rng = np.random.default_rng(0)
-        wind = WindField.random(rng, (100, 50))           # DESIGN §6 defaults
+        wind = WindField.random(rng, (100, 50))           # docs/planning.md defaults
         u, v = wind.at_cell(10, 20)                       # wind in cell (10, 20)
         uv = wind.sample(12.3, 20.7)                      # array([u, v]) at a point
         grid = wind.grid()                                # (2, 100, 50)
@@ -229,7 +229,7 @@ class WindField:
         period_s: float | None = None,
         duration_s: float = 100.0,
     ) -> WindField:
-        """A random field per DESIGN §6; time-varying with key frames every ``period_s``.
+        """A random field per docs/planning.md; time-varying with key frames every ``period_s``.
 
         A time-varying field gets ``ceil(duration_s / period_s) + 1`` key frames; its first
         frame equals the static field drawn from the same generator state.

@@ -23,7 +23,7 @@ __all__ = [
 ]
 
 CELL_M = 10.0
-"""Metres per map cell (DESIGN §6)."""
+"""Metres per map cell (docs/planning.md)."""
 
 WGS84_A = 6_378_137.0
 WGS84_F = 1.0 / 298.257223563

@@ -1,4 +1,4 @@
-"""``lookahead``: a receding-horizon planner on the belief (DESIGN §6).
+"""``lookahead``: a receding-horizon planner on the belief (docs/planning.md).
 
 The belief update does not depend on measured values, so the reward of a roll sequence is
 known in advance. :func:`search` runs a cross-entropy search over knot roll sequences,

@@ -8,7 +8,7 @@ plan's remainder plus its loiter is always a candidate, so a UAV never leaves th
 With several UAVs (:class:`LookaheadPlanner`) all replan at the same steps. They are
 ranked by the predicted value of their fallback (last plan's remainder) on the current
 belief, best first; each plans on the shared predicted belief and then writes its plan's
-footprints into it, so the next one plans around them (DESIGN §6, as turn-taking).
+footprints into it, so the next one plans around them (docs/planning.md, as turn-taking).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ class WindowCnn(BaseFeaturesExtractor):
     """Strided convolutions over ``image`` (3, H, W), concatenated with ``vector``.
 
     The thesis used stride-1 64-channel convolutions; on two CPU cores that is ~70x slower
-    for no shown gain (DESIGN §6). Footprints span a few cells, so the first layer looks at
+    for no shown gain (docs/planning.md). Footprints span a few cells, so the first layer looks at
     4x4 patches with stride 4 (the cheapest layer on CPU by far) and the rest runs on 11x11.
     """
 
