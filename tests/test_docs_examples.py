@@ -216,7 +216,7 @@ def run_script(block: Block, script: str, cwd: Path, env: dict[str, str]) -> Non
     )
 
 
-NOT_IN_PROCESS = {"mission", "mesh", "uav", "ground", "train"}
+NOT_IN_PROCESS = {"mission", "mesh", "uav", "ground"}
 """Subcommands that run long, handle signals or start threads and processes: own process."""
 SHELL_SYNTAX_RE = re.compile(r"[|&;<>$`*?(){}\\]")
 
