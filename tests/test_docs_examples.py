@@ -317,7 +317,8 @@ def run_block(block: Block, cwd: Path, env: dict[str, str]) -> None:
 def document_params() -> list[object]:
     params: list[object] = []
     for path in DOCUMENTS:
-        blocks = shell_blocks(path)
+        blocks = [b for b in shell_blocks(path)
+                  if "skip" not in b.options and "same-as" not in b.options]
         if not blocks:
             continue
         marks = [pytest.mark.slow] if any("slow" in b.options for b in blocks) else []
