@@ -180,6 +180,16 @@ def test_pack_unpack_rebuilds_header_from_gps_time(typestore: Typestore) -> None
     }
 
 
+@pytest.mark.parametrize("gps_time", [12.9999999997, 0.9999999996])
+def test_stamp_just_below_a_second_carries_into_sec(typestore: Typestore, gps_time: float) -> None:
+    # Rounding to the nearest nanosecond can reach 1e9; a valid Time keeps nanosec < 1e9.
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    payload = struct.pack("<Hfff", 1, 1000.0, 20.0, 50.0)
+    whole = math.ceil(gps_time)
+    for back in (layout.unpack(payload, gps_time), layout.unpack_from(payload, 0, gps_time)):
+        assert (back.header.stamp.sec, back.header.stamp.nanosec) == (whole, 0)
+
+
 def test_unpack_truncated_fills_defaults(typestore: Typestore) -> None:
     layout = compile_layout(typestore, "sensor_msgs/msg/Imu", max_payload=73)
     payload = struct.pack(layout.fmt, *range(1, 8))

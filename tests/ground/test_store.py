@@ -65,6 +65,13 @@ def test_same_seq_at_another_time_is_a_new_row(store: Store, pth: Layout) -> Non
     assert store.write([pth_sample(pth, 5, 10.0), pth_sample(pth, 5, 35.6)]) == 2
 
 
+def test_another_seq_at_the_same_time_is_a_new_row(store: Store, pth: Layout) -> None:
+    # The key is (uav, topic, seq, t): two samples stamped with one GPS time are two samples.
+    both = [pth_sample(pth, 5, 10.0), pth_sample(pth, 6, 10.0, pressure=990.0)]
+    assert store.write(both) == 2
+    assert [(r.seq, r.fields["pressure"]) for r in store.query()] == [(5, 1013.0), (6, 990.0)]
+
+
 def test_query_filters_and_orders(store: Store, pth: Layout, typestore: Any) -> None:
     gas = compile_layout(typestore, "environ_msgs/msg/Gas")
     store.write(pth_series(pth, 10, uav="a", t0=0.0, period=1.0)

@@ -117,6 +117,19 @@ def test_digest_mismatch_refused_with_a_clear_log_line(
     assert ground.receive(UAV, data(0, 1.0)).outcome is Outcome.UNKNOWN_CODE
 
 
+def test_refused_spec_drops_the_old_registration_of_its_code(typestore: Any) -> None:
+    # The sender now means another layout by code 4: decoding its data with the old one
+    # would store wrong values, so the data is answered with 1 and nothing is sampled.
+    ground = registered(typestore)
+    assert ground.receive(UAV, data(0, 1.0)).outcome is Outcome.SAMPLE
+    refused = ground.receive(UAV, b"0,4,environ_msgs/msg/Pth,pth,1a2b3c4d")
+    assert refused.outcome is Outcome.REFUSED
+    assert ground.registrations(UAV) == {}
+    after = ground.receive(UAV, data(1, 1.1))
+    assert after.outcome is Outcome.UNKNOWN_CODE and after.sample is None
+    assert after.replies == (b"1,\x04",)
+
+
 def test_truncated_layout_from_a_smaller_radio_is_a_mismatch(typestore: Any) -> None:
     ground = ReceiverSession(typestore, ManualClock(), max_payload=256)
     ground.receive(UAV, b"2,uav1")

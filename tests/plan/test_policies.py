@@ -98,6 +98,30 @@ def test_lawnmower_flies_lanes_along_the_long_axis() -> None:
         assert np.ptp(cross[20:60]) < 0.5 or np.ptp(cross[-30:]) < 0.5
 
 
+def cross_track(preset: object, policy: LawnmowerPolicy, wind: np.ndarray) -> list[float]:
+    sim = ExplorationSim(preset, 1)  # type: ignore[arg-type]
+    sim.reset(np.random.default_rng(3), poses=[(25.0, 20.0, 0.0)], wind=wind)
+    ctx = PolicyContext(sim, 0)
+    policy.reset(ctx)
+    axis = 0 if sim.preset.map_x >= sim.preset.map_y else 1
+    track = []
+    while not sim.done:
+        sim.step([policy.act(None, ctx)])
+        track.append(sim.aircraft[0].pose[1 - axis])
+    return track
+
+
+@pytest.mark.parametrize("preset", [UAVMESH, THESIS_2022])
+def test_lawnmower_default_spacing_is_the_footprint_fwhm(preset: object) -> None:
+    # Footprint sigma = sqrt(max(cov_scale |w|, var_floor)) cells; lanes one FWHM apart.
+    wind = np.full((2, *preset.shape), 0.25)  # type: ignore[attr-defined]
+    sigma = math.sqrt(max(20.0 * 0.25, 0.5))
+    fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * sigma  # 5.27 cells
+    default = cross_track(preset, LawnmowerPolicy(), wind)
+    assert default == pytest.approx(cross_track(preset, LawnmowerPolicy(spacing=fwhm), wind))
+    assert default != pytest.approx(cross_track(preset, LawnmowerPolicy(spacing=fwhm + 1), wind))
+
+
 def test_random_policy_is_reproducible_and_bounded() -> None:
     sim = ExplorationSim(UAVMESH, 1)
     sim.reset(np.random.default_rng(0))

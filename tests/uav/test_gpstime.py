@@ -52,6 +52,17 @@ def test_extrapolates_with_the_fitted_rate() -> None:
     assert gps.to_gps(T0 - 5.0) == pytest.approx(500.0 - 5 * rate, abs=1e-7)
 
 
+def test_before_the_oldest_pulse_extrapolates_the_oldest_rate() -> None:
+    # The clock runs +50 ppm for 100 s, then -50 ppm: a time before the first pulse follows
+    # the rate of the first pulses; the newest pulses' rate would be 10 ms off here.
+    gps = GpsTime()
+    system = T0
+    for second in range(201):
+        assert gps.add_reference(system, 1000.0 + second)
+        system += 1.0 / (1.0 + 50e-6) if second < 100 else 1.0 / (1.0 - 50e-6)
+    assert gps.to_gps(T0 - 10.0) == pytest.approx(1000.0 - 10.0 * (1.0 + 50e-6), abs=1e-4)
+
+
 def test_duplicate_and_non_monotonic_pulses_are_ignored() -> None:
     gps = GpsTime()
     assert gps.add_reference(T0, 10.0)
