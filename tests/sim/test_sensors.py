@@ -113,3 +113,23 @@ def test_wind_sensor_reads_a_given_atmosphere(typestore: Typestore) -> None:
     winds = harness.messages("wind")
     assert [(w.u, w.v, w.w) for w in winds] == [(0.25, -0.125, 0.0)] * 3
     assert winds[0].airspeed == pytest.approx(20.0)
+
+
+def test_a_stalled_timer_catching_up_measures_each_flight_state_once(
+    typestore: Typestore,
+) -> None:
+    # After a stall the executor fires the missed periods back to back, all within one flight
+    # step: a second reading of that state would repeat its stamp with other noise.
+    clock = ManualClock(T0)
+    flight = SimFlight(clock, (30.0, 30.0, 1.0))
+    sim = build_simulation(SimConfig(), flight, atmosphere=default_atmosphere(SimConfig()), t0=T0)
+    harness = SensorHarness(SimWind, typestore=typestore, clock=clock, sim=sim, kind="sim.wind",
+                            rate_hz=2.0)
+    harness.advance(1.0)
+    assert len(harness.messages("wind")) == 2
+    clock.advance(2.0)  # four periods missed
+    harness.executor.run_due()
+    stamps = [(w.header.stamp.sec, w.header.stamp.nanosec) for w in harness.messages("wind")]
+    assert len(stamps) == 3 and len(set(stamps)) == 3
+    harness.advance(1.0)  # back on time: one reading per period again
+    assert len(harness.messages("wind")) == 5

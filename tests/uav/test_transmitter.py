@@ -192,14 +192,17 @@ class PluggableTransport(LoopbackTransport):
         self.plugged = threading.Event()
         self.plugged.set()
         self.refused = 0
+        self.sending_threads: set[int] = set()
 
     def send(self, dest: int, payload: bytes, *, timeout: float | None = None) -> DeliveryStatus:
+        self.sending_threads.add(threading.get_ident())
         if not self.plugged.is_set():
             self.refused += 1
             raise RadioUnavailableError("unplugged", DeliveryStatus.NOT_CONNECTED)
         return super().send(dest, payload, timeout=timeout)
 
     def send_async(self, dest: int, payload: bytes) -> Future[DeliveryStatus]:
+        self.sending_threads.add(threading.get_ident())
         return super().send_async(dest, payload) if self.plugged.is_set() else _failed_future()
 
 
@@ -222,7 +225,11 @@ def test_dead_radio_bounds_queues_and_recovers(
         transport.plugged.clear()
         started = time.monotonic()
         step_nodes(clock, [node], clock.now() + 120.0)  # 2 minutes of samples, radio dead
-        assert time.monotonic() - started < 30.0  # sensors were never blocked by the radio
+        # Sensors never wait for the radio: they never call it, and the two simulated minutes
+        # run faster than real time even on a loaded machine (a sensor waiting out the radio's
+        # back-off would take longer than the minutes it simulates).
+        assert threading.get_ident() not in transport.sending_threads
+        assert time.monotonic() - started < 120.0
         assert node.transmitter is not None
         stats = node.transmitter.stats()
         assert all(c.queue.depth <= 8 for c in stats.channels.values())

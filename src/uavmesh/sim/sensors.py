@@ -101,6 +101,23 @@ def _simulation(sensor: Sensor) -> Simulation:
     return sim
 
 
+class _EpochSensor(Sensor):
+    """A sensor that measures the flight state: one reading per state, as a real sensor
+    gives one per epoch. A timer catching up after a stall fires back to back within one
+    flight step; those ticks would repeat the stamp with fresh noise, and two readings that
+    disagree at one time and place are not a measurement."""
+
+    sim: Simulation
+    _last_epoch: float | None = None
+
+    def _new_state(self) -> FlightState | None:
+        state = self.sim.state()
+        if state.time == self._last_epoch:
+            return None
+        self._last_epoch = state.time
+        return state
+
+
 class SimGpsConfig(StrictSensorConfig):
     noise_m: float = Field(default=0.5, ge=0)
     pps: bool = True
@@ -108,7 +125,7 @@ class SimGpsConfig(StrictSensorConfig):
     time_ref_topic: str = Field(default="gps/time_ref", pattern=r"^[A-Za-z0-9_./-]{1,64}$")
 
 
-class SimGps(Sensor):
+class SimGps(_EpochSensor):
     """A GPS receiver: NavSatFix of the simulated position and a PPS time reference."""
 
     Config = SimGpsConfig
@@ -129,7 +146,9 @@ class SimGps(Sensor):
             )
 
     def publish_fix(self) -> None:
-        state = self.sim.state()
+        state = self._new_state()
+        if state is None:
+            return
         sigma = self.config.noise_m
         east, north = state.position_m
         if sigma:
@@ -210,7 +229,7 @@ class SimWindConfig(StrictSensorConfig):
     """Standard deviation of each wind component, cells/s."""
 
 
-class SimWind(Sensor):
+class SimWind(_EpochSensor):
     """The world's wind at the aircraft plus noise (``environ_msgs/Wind``, cells/s)."""
 
     Config = SimWindConfig
@@ -222,7 +241,9 @@ class SimWind(Sensor):
         self.create_timer(1.0 / self.config.rate_hz, self.tick)
 
     def tick(self) -> None:
-        state = self.sim.state()
+        state = self._new_state()
+        if state is None:
+            return
         t = self.sim.world_time(state.time)
         sample = self.sim.atmosphere.sample(
             state.x, state.y, t, rng=self.rng, wind_noise=self.config.noise
@@ -242,7 +263,7 @@ class SimGasConfig(StrictSensorConfig):
     """Of the gas, for ppm: methane by default."""
 
 
-class SimGas(Sensor):
+class SimGas(_EpochSensor):
     """The plume's concentration at the aircraft (``environ_msgs/Gas``, ppm)."""
 
     Config = SimGasConfig
@@ -254,7 +275,9 @@ class SimGas(Sensor):
         self.create_timer(1.0 / self.config.rate_hz, self.tick)
 
     def tick(self) -> None:
-        state = self.sim.state()
+        state = self._new_state()
+        if state is None:
+            return
         plume = self.sim.atmosphere.plume
         # The plume alone (Atmosphere.sample would also evaluate the wind spline, unused here).
         concentration = float(plume.concentration(state.x, state.y)) if plume is not None else 0.0
