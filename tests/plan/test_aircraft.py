@@ -29,6 +29,8 @@ def test_straight_flight_and_turn_helpers() -> None:
     pose = a.next_pose(0.3, 0.2)
     assert a.pose == before and pose != before
     b = a.copy()
+    assert Aircraft(1.0, 2.0, 0.5, speed=3.0, gravity=5.0).copy() == Aircraft(
+        1.0, 2.0, 0.5, speed=3.0, gravity=5.0)
     b.step(0.1, 0.2)
     assert a.pose == before
 
@@ -47,5 +49,10 @@ def test_cells_are_centred_on_integers() -> None:
     assert cell_of(-0.51, 0.0) == (-1, 0)
     assert on_map((0, 0), (100, 50)) and on_map((99, 49), (100, 50))
     assert not on_map((100, 0), (100, 50)) and not on_map((0, -1), (100, 50))
+    assert not on_map((0, 50), (100, 50)) and not on_map((-1, 0), (100, 50))
     assert Aircraft(99.4, 49.4, 0.0).on_map((100, 50))
+    assert Aircraft(-0.4, -0.4, 0.0).on_map((100, 50))  # cell (0, 0)
     assert not Aircraft(99.6, 10.0, 0.0).on_map((100, 50))
+    assert not Aircraft(10.0, 49.6, 0.0).on_map((100, 50))
+    assert not Aircraft(-0.6, 10.0, 0.0).on_map((100, 50))
+    assert not Aircraft(10.0, -0.6, 0.0).on_map((100, 50))

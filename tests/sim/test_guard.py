@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from uavmesh.clock import ManualClock
+from uavmesh.plan import Aircraft
 from uavmesh.sim import Plan, PlanGuard, SafeLoiter, SimFlight
+from uavmesh.sim.guard import GuardCounts, Verdict
 from uavmesh.uav.gpstime import unix_to_gps
 
 SHAPE = (100, 50)
@@ -83,3 +85,45 @@ def test_no_random_plan_takes_the_aircraft_off_the_map() -> None:
     assert on_map(flight) and flight.left_map_at is None
     counts = flight.guard.counts if flight.guard is not None else None
     assert counts is not None and counts.checked == 150 and counts.cut + counts.refused > 0
+
+
+def bare_guard() -> PlanGuard:
+    return PlanGuard(SafeLoiter(SHAPE, dt=DT), stale_after_s=2.0)
+
+
+def no_older_plan(_t: float, _a: Aircraft) -> None:
+    return None
+
+
+def test_each_verdict_is_counted_once_per_plan() -> None:
+    guard = bare_guard()
+    centre, near_edge = Aircraft(50.0, 25.0, 0.0), Aircraft(92.0, 25.0, 0.0)
+    for _ in range(2):
+        assert guard.vet((0.1,) * 5, 0.0, DT, 0.0, centre, DT, no_older_plan) == Verdict(5, "ok")
+        # Two rolls held 2 s each from 8 cells before the east edge: only the first is safe.
+        assert guard.vet((0.0, 0.0), 0.0, 2.0, 0.0, near_edge, DT, no_older_plan) == Verdict(
+            1, "cut")
+        assert guard.vet((0.0,) * 5, 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0), DT,
+                         no_older_plan) == Verdict(0, "would leave no loiter inside the map")
+        assert guard.vet((0.1,) * 5, 0.0, DT, 9.0, centre, DT, no_older_plan) == Verdict(
+            0, "stale")
+    assert guard.counts == GuardCounts(checked=8, accepted=2, cut=2, refused=2, stale=2)
+
+
+def test_staleness_bounds() -> None:
+    guard = bare_guard()
+    centre = Aircraft(50.0, 25.0, 0.0)
+    # Started exactly stale_after_s ago and still running: flown.
+    assert guard.vet((0.1,) * 20, 8.0, DT, 10.0, centre, DT, no_older_plan).keep > 0
+    # Started 1 s ago, ten rolls of 0.2 s: it ends 1 s from now, so it is not over.
+    assert guard.vet((0.1,) * 10, 9.0, DT, 10.0, centre, DT, no_older_plan).keep > 0
+    # Ended exactly now: nothing left to fly.
+    assert guard.vet((0.1,) * 5, 9.0, DT, 10.0, centre, DT, no_older_plan) == Verdict(0, "stale")
+
+
+def test_in_flight_backstop_counts_each_step_off_the_map() -> None:
+    guard = bare_guard()
+    assert guard.in_flight(0.0, Aircraft(50.0, 25.0, 0.0), DT)
+    assert not guard.in_flight(0.0, Aircraft(99.4, 25.0, 0.0), DT)
+    assert not guard.in_flight(0.0, Aircraft(99.4, 25.0, 0.0), DT)
+    assert guard.counts.in_flight == 2
