@@ -1,0 +1,157 @@
+"""Mutation testing of uavmesh's core modules with mutmut (v3), one group at a time.
+
+Each group mutates a few core modules and runs only that group's own fast tests, so a
+group finishes in minutes rather than running the whole suite once per mutant. Results
+stay in ``mutants/<group>/`` and mutmut resumes where it stopped: rerun a group after
+adding tests and only the mutants whose tests changed run again.
+
+    python tools/mutation.py                  # every group, in order
+    python tools/mutation.py codec link       # some groups
+    python tools/mutation.py --results codec  # the survivors of a group
+    python tools/mutation.py --list           # the groups
+
+Not part of CI (the full run takes over an hour on two cores). Survivors judged
+equivalent are recorded, with the reason, in tools/mutation-equivalent.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """Modules mutated together (globs relative to the repo root) and the tests that judge them."""
+
+    modules: tuple[str, ...]
+    tests: tuple[str, ...]
+
+
+# Smallest first: the cheap groups give a score early.
+GROUPS: dict[str, Group] = {
+    "gpstime": Group(
+        ("src/uavmesh/uav/gpstime.py", "src/uavmesh/uav/queues.py"),
+        ("tests/uav/test_gpstime.py", "tests/uav/test_codes_queues.py"),
+    ),
+    "geofence": Group(
+        ("src/uavmesh/plan/aircraft.py", "src/uavmesh/sim/guard.py"),
+        ("tests/plan/test_aircraft.py", "tests/sim/test_guard.py"),
+    ),
+    "codec": Group(
+        ("src/uavmesh/codec/fieldtypes.py", "src/uavmesh/codec/layout.py"),
+        ("tests/codec",),
+    ),
+    "belief": Group(("src/uavmesh/plan/belief.py",), ("tests/plan/test_belief.py",)),
+    "sim": Group(("src/uavmesh/plan/sim.py",), ("tests/plan/test_sim.py", "tests/plan/test_env.py")),
+    "link": Group(
+        (
+            "src/uavmesh/link/frames.py",
+            "src/uavmesh/link/signing.py",
+            "src/uavmesh/link/tracker.py",
+            "src/uavmesh/link/sender.py",
+            "src/uavmesh/link/receiver.py",
+            "src/uavmesh/link/endpoint.py",
+        ),
+        (
+            "tests/link/test_link_frames.py",
+            "tests/link/test_link_signing.py",
+            "tests/link/test_link_tracker.py",
+            "tests/link/test_link_sender.py",
+            "tests/link/test_link_receiver.py",
+            "tests/link/test_link_endpoint.py",
+            "tests/link/test_link_channel.py",
+        ),
+    ),
+    "store": Group(
+        (
+            "src/uavmesh/ground/store/tables.py",
+            "src/uavmesh/ground/store/sql.py",
+            "src/uavmesh/ground/store/sqlite.py",
+            "src/uavmesh/ground/store/url.py",
+            "src/uavmesh/ground/store/registry.py",
+            "src/uavmesh/ground/ingest.py",
+        ),
+        (
+            "tests/ground/test_store.py",
+            "tests/ground/store",
+            "tests/ground/test_station.py",
+        ),
+    ),
+}
+
+
+def configure_mutmut(name: str) -> None:
+    """Narrow the [tool.mutmut] config of pyproject.toml to one group, in this process."""
+    from mutmut import configuration
+
+    group = GROUPS[name]
+    base = configuration._load_config()
+    mutants_dir = base.mutants_dir / name
+    resolved = (Path.cwd() / mutants_dir).resolve()
+    # mutmut has no per-run config switch; its config object is the one place to narrow it.
+    configuration._config = dataclasses.replace(
+        base,
+        only_mutate=list(group.modules),
+        pytest_add_cli_args_test_selection=list(group.tests),
+        mutants_dir=mutants_dir,
+        resolved_mutated_source_paths=[(resolved / p).resolve() for p in base.source_paths],
+        log_file_path=str(mutants_dir / "mutmut-debug.log"),
+    )
+
+
+def run_in_process(name: str, mutmut_args: list[str]) -> int:
+    from mutmut.__main__ import cli
+
+    configure_mutmut(name)
+    try:
+        cli(mutmut_args, standalone_mode=False)
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
+    return 0
+
+
+def run_group(name: str, mutmut_args: list[str]) -> int:
+    """One fresh interpreter per group: mutmut keeps its config and state in module globals."""
+    started = time.monotonic()
+    code = subprocess.call(
+        [sys.executable, __file__, "--in-process", name, "--", *mutmut_args], cwd=ROOT
+    )
+    minutes = (time.monotonic() - started) / 60
+    print(f"== {name}: mutmut {' '.join(mutmut_args)} exited {code} after {minutes:.1f} min")
+    return code
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("groups", nargs="*", help="groups to run (default: all)")
+    parser.add_argument("--results", action="store_true", help="list survivors, run nothing")
+    parser.add_argument("--list", action="store_true", help="list the groups")
+    parser.add_argument("--max-children", type=int, default=1, help="parallel mutants")
+    parser.add_argument("--in-process", metavar="GROUP", help=argparse.SUPPRESS)
+    argv = sys.argv[1:]
+    split = argv.index("--") if "--" in argv else len(argv)
+    args = parser.parse_args(argv[:split])
+    mutmut_args = argv[split + 1 :]
+    if args.in_process:
+        return run_in_process(args.in_process, mutmut_args)
+    if args.list:
+        for name, group in GROUPS.items():
+            print(f"{name}: {' '.join(group.modules)}  <-  {' '.join(group.tests)}")
+        return 0
+    unknown = set(args.groups) - GROUPS.keys()
+    if unknown:
+        parser.error(f"unknown group(s): {', '.join(sorted(unknown))}; see --list")
+    command = ["results"] if args.results else ["run", "--max-children", str(args.max_children)]
+    codes = [run_group(name, command) for name in args.groups or GROUPS]
+    return max(codes, default=0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
