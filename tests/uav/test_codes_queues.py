@@ -54,3 +54,26 @@ def test_queue_rate_limit() -> None:
     assert sum(accepted) == 5  # t = 0, 0.5, 1.0, 1.5, 2.0
     assert queue.stats.rate_limited == 16
     assert queue.clear() == 5
+
+
+def test_queue_of_one_counts_depth_peek_and_clear() -> None:
+    with pytest.raises(ValueError, match="at least one sample"):
+        TopicQueue(0)
+    queue: TopicQueue[int] = TopicQueue(1)
+    assert queue.peek() is None
+    for k in range(3):
+        queue.offer(k, float(k))
+    assert queue.peek() == 2 and len(queue) == 1  # peek leaves it queued
+    assert (queue.stats.offered, queue.stats.dropped, queue.stats.depth) == (3, 2, 1)
+    assert queue.take() == 2 and queue.stats.depth == 0
+    queue.offer(5, 5.0)
+    assert queue.clear() == 1 and queue.clear() == 0
+    assert (queue.stats.dropped, queue.stats.depth) == (3, 0)
+
+
+def test_rate_limit_bounds() -> None:
+    queue: TopicQueue[int] = TopicQueue(10, rate_hz=2.0)
+    assert queue.offer(0, 10.0)
+    assert not queue.offer(1, 10.0)  # the same time again is not a new period
+    assert queue.offer(2, 10.49)  # 2 % early passes: timer jitter
+    assert queue.offer(3, 9.0)  # a clock stepped back starts afresh

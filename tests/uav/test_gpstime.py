@@ -124,3 +124,58 @@ def test_never_raises_on_any_pulse_sequence(pulses: list[tuple[float, float]]) -
     if gps.has_fix:
         value = gps.to_gps(T0 + 0.123)
         assert math.isfinite(value)
+
+
+def test_two_pulse_window_fits_the_line_through_them() -> None:
+    gps = GpsTime(window=2)
+    assert gps.rate is None
+    gps.add_reference(T0, 100.0)
+    gps.add_reference(T0 + 1.0, 101.001)
+    assert gps.rate == pytest.approx(1.001, rel=1e-12)
+    assert gps.to_gps(T0 + 3.0) == pytest.approx(103.003, abs=1e-9)
+    with pytest.raises(ValueError, match="at least 2 pulses"):
+        GpsTime(window=1)
+
+
+def test_a_missed_pulse_is_no_outlier_and_interpolates() -> None:
+    gps = GpsTime()
+    assert gps.add_reference(T0, 100.0)
+    assert gps.add_reference(T0 + 2.0, 102.002)  # one pulse missed: 2 s later
+    assert gps.to_gps(T0 + 1.0) == pytest.approx(101.001, abs=1e-9)
+    assert gps.to_gps_or_nominal(T0 + 1.0) == pytest.approx(101.001, abs=1e-9)
+    assert gps.accepted == 2
+
+
+def test_rate_bound_is_inclusive_and_gps_must_advance() -> None:
+    gps = GpsTime(max_rate_error=0.5)
+    gps.add_reference(T0, 100.0)
+    assert gps.add_reference(T0 + 1.0, 101.5)  # rate exactly 1 + max_rate_error
+    assert not gps.add_reference(T0 + 2.0, 101.5)  # GPS time did not advance
+    with pytest.raises(NoGpsFixError, match="no GPS time reference yet"):
+        GpsTime().to_gps(T0)
+
+
+def test_history_is_bounded_and_interpolation_stays_right() -> None:
+    gps = GpsTime(window=4, history=20)
+    for k in range(30):
+        gps.add_reference(T0 + k, 500.0 + k)
+    refs = gps.references()
+    assert len(refs) == 20 and refs[0].system == T0 + 10
+    assert gps.to_gps(T0 + 25.5) == pytest.approx(525.5, abs=1e-9)
+
+
+def test_defaults() -> None:
+    gps = GpsTime()
+    assert (gps.window, gps.reset_after, gps.accepted, gps.rejected, gps.resets) == (16, 5, 0, 0, 0)
+    for k in range(3700):
+        gps.add_reference(T0 + k, float(k))
+    assert len(gps.references()) == 3600 and gps.accepted == 3700
+
+
+def test_every_clock_step_is_counted() -> None:
+    gps = GpsTime(reset_after=2)
+    gps.add_reference(T0, 100.0)
+    for step in (1, 2):
+        for k in range(2):  # pulses 1000 s off the history: a stepped clock
+            gps.add_reference(T0 + 1000.0 * step + k, 100.0 + step + k)
+    assert gps.resets == 2
