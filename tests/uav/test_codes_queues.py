@@ -57,7 +57,7 @@ def test_queue_rate_limit() -> None:
 
 
 def test_queue_of_one_counts_depth_peek_and_clear() -> None:
-    with pytest.raises(ValueError, match="at least one sample"):
+    with pytest.raises(ValueError, match=r"^a topic queue holds at least one sample$"):
         TopicQueue(0)
     queue: TopicQueue[int] = TopicQueue(1)
     assert queue.peek() is None
@@ -73,7 +73,7 @@ def test_queue_of_one_counts_depth_peek_and_clear() -> None:
 
 def test_rate_limit_bounds() -> None:
     queue: TopicQueue[int] = TopicQueue(10, rate_hz=2.0)
-    assert queue.offer(0, 10.0)
-    assert not queue.offer(1, 10.0)  # the same time again is not a new period
-    assert queue.offer(2, 10.49)  # 2 % early passes: timer jitter
-    assert queue.offer(3, 9.0)  # a clock stepped back starts afresh
+    assert queue.offer(0, 0.0)
+    assert not queue.offer(1, 0.0)  # the same time again is not a new period
+    assert queue.offer(2, 0.49)  # exactly 2 % early passes: timer jitter
+    assert queue.offer(3, -1.0)  # a clock stepped back starts afresh

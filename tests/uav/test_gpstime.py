@@ -133,7 +133,8 @@ def test_two_pulse_window_fits_the_line_through_them() -> None:
     gps.add_reference(T0 + 1.0, 101.001)
     assert gps.rate == pytest.approx(1.001, rel=1e-12)
     assert gps.to_gps(T0 + 3.0) == pytest.approx(103.003, abs=1e-9)
-    with pytest.raises(ValueError, match="at least 2 pulses"):
+    with pytest.raises(ValueError,
+                       match=r"^the clock-rate fit needs a window of at least 2 pulses$"):
         GpsTime(window=1)
 
 
@@ -150,8 +151,10 @@ def test_rate_bound_is_inclusive_and_gps_must_advance() -> None:
     gps = GpsTime(max_rate_error=0.5)
     gps.add_reference(T0, 100.0)
     assert gps.add_reference(T0 + 1.0, 101.5)  # rate exactly 1 + max_rate_error
-    assert not gps.add_reference(T0 + 2.0, 101.5)  # GPS time did not advance
-    with pytest.raises(NoGpsFixError, match="no GPS time reference yet"):
+    lax = GpsTime(max_rate_error=2.0)  # where the rate bound would let it through
+    lax.add_reference(T0, 100.0)
+    assert not lax.add_reference(T0 + 1.0, 100.0)  # GPS time did not advance
+    with pytest.raises(NoGpsFixError, match=r"^no GPS time reference yet$"):
         GpsTime().to_gps(T0)
 
 
