@@ -65,19 +65,26 @@ def test_unicast_broadcast_and_clock(harness: Harness) -> None:
 def test_many_in_flight(harness: Harness) -> None:
     mesh = harness.mesh(time_scale=20.0)
     g, u = mesh.add_node("ground", (0, 0)), mesh.add_node("uav1", (500, 0))
-    ground, uav = transport(harness, g.port), transport(harness, u.port)
+    # 200 frames at once fill the pty until the emulator reads them; on a loaded host that can
+    # take longer than the default 1 s write timeout, which reports the radio disconnected.
+    ground, uav = transport(harness, g.port), transport(harness, u.port, write_timeout=10.0)
     got = inbox(ground)
     futures = [uav.send_async(g.address, i.to_bytes(2, "big")) for i in range(200)]
     assert [f.result(10) for f in futures] == [DeliveryStatus.SUCCESS] * 200
+    # Every one was delivered; the ground's reader may still be catching up on a loaded host
+    # (a 0.3 s lull is no proof the stream ended), so wait for all, then for no extra ones.
+    assert wait_until(lambda: len(got) >= 200, timeout=20.0)
     assert wait_quiet(lambda: len(got)) == 200
     assert sorted(int.from_bytes(p, "big") for _, p, _ in got) == list(range(200))
 
 
 def test_frame_ids_run_out_after_255_in_flight(harness: Harness) -> None:
-    mesh = harness.mesh()
+    # Unknown destination: each status waits for route discovery, here slowed to about 10 s
+    # (and the status timeout beyond it) so no frame id comes free before the 256th send, however
+    # slowly a loaded host makes the 256 calls.
+    mesh = harness.mesh(time_scale=0.1)
     u = mesh.add_node("uav1", (0, 0))
-    uav = transport(harness, u.port)
-    # Unknown destination: each status takes about a second (route discovery).
+    uav = transport(harness, u.port, status_timeout=30.0)
     futures = [uav.send_async(0x0013A20000000001, b"x") for _ in range(256)]
     with pytest.raises(RadioBusyError) as info:
         futures[-1].result(0)
