@@ -107,7 +107,9 @@ def test_each_verdict_is_counted_once_per_plan() -> None:
                          no_older_plan) == Verdict(0, "would leave no loiter inside the map")
         assert guard.vet((0.1,) * 5, 0.0, DT, 9.0, centre, DT, no_older_plan) == Verdict(
             0, "stale")
-    assert guard.counts == GuardCounts(checked=8, accepted=2, cut=2, refused=2, stale=2)
+    # One more refusal, so that no two counters end equal by chance.
+    assert guard.vet((0.0,), 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0), DT, no_older_plan).keep == 0
+    assert guard.counts == GuardCounts(checked=9, accepted=2, cut=2, refused=3, stale=2)
 
 
 def test_staleness_bounds() -> None:
