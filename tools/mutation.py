@@ -49,7 +49,9 @@ GROUPS: dict[str, Group] = {
         ("tests/codec",),
     ),
     "belief": Group(("src/uavmesh/plan/belief.py",), ("tests/plan/test_belief.py",)),
-    "sim": Group(("src/uavmesh/plan/sim.py",), ("tests/plan/test_sim.py", "tests/plan/test_env.py")),
+    "sim": Group(
+        ("src/uavmesh/plan/sim.py",), ("tests/plan/test_sim.py", "tests/plan/test_env.py")
+    ),
     "link": Group(
         (
             "src/uavmesh/link/frames.py",
