@@ -77,6 +77,16 @@ class LinkMonitor:
                     for c in self._uavs.values() if c.delays]
         return float(np.median(lows)) if lows else 0.0
 
+    def queueing(self, recent: int = 20) -> float:
+        """Simulated seconds the newest rows waited beyond the radio's latency, for the worst
+        aircraft: the median of its last ``recent`` delays minus a low quantile of all it
+        keeps (what piles up anywhere between sensor and store: the pacer's ground signal)."""
+        with self._lock:
+            delays = [np.fromiter(c.delays, dtype=np.float64) for c in self._uavs.values()
+                      if len(c.delays) >= recent]
+        return max((float(np.median(d[-recent:]) - np.percentile(d, 25.0)) for d in delays),
+                   default=0.0)
+
     def snapshot(self) -> list[UavLink]:
         with self._lock:
             return [self._line(h, c) for h, c in self._uavs.items()]

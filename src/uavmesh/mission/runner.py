@@ -185,7 +185,7 @@ class Mission:
         monitor = LinkMonitor(c.hostnames)
         loop = PlannerLoop(LoopSettings.of(c), picture, planner, station, typestore, clock,
                            truth_wind=world.true_wind(), latency=monitor.latency)
-        pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, clock))
+        pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, monitor, clock))
         live = _Live(fleet, store, station, loop, monitor, picture, clock, gps0,
                      time.monotonic(), pacer)
         self.live = live
@@ -209,14 +209,16 @@ class Mission:
         return PaceConfig(max_rate=c.speed, min_rate=min(c.speed, MIN_RATE),
                           initial_rate=min(c.speed, START_RATE))
 
-    def _lag_of(self, fleet: Fleet, loop: PlannerLoop, clock: Any) -> Callable[[], float]:
+    def _lag_of(self, fleet: Fleet, loop: PlannerLoop, monitor: LinkMonitor,
+                clock: Any) -> Callable[[], float]:
         """Simulated seconds the mission is behind: the oldest sample still waiting on board
-        for its radio, or a round the planner started late."""
+        for its radio, a round the planner started late, or rows that reached the store
+        later than the radio explains (the emulator's and the ground's backlog)."""
         planner = planner_lag(lambda: loop.stats.late_rounds, self.config.round_s)
 
         def lag() -> float:
             now = clock.now()
-            return max([planner(), *fleet.backlog_ages(now)])
+            return max([planner(), monitor.queueing(), *fleet.backlog_ages(now)])
 
         return lag
 
