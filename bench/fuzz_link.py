@@ -23,65 +23,31 @@ import traceback
 from collections import Counter
 from typing import Any
 
-from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
-from uavmesh.link import (
-    AckFrame,
-    DataFrame,
-    HostnameFrame,
-    LinkEndpoint,
-    Outcome,
-    ReceiverSession,
-    SenderSession,
-    Signer,
-    SpecFrame,
-    UnknownHostnameFrame,
-    UnknownSensorFrame,
-)
-from uavmesh.link.frames import SENDER_FRAMES, SENSOR_CODES
+from uavmesh.link import HostnameFrame, Outcome, Signer, SpecFrame
+from uavmesh.link.frames import SENDER_FRAMES
+from uavmesh.link.fuzzing import SOURCES, FrameGenerator, counter_mismatches, fuzz_node
 from uavmesh.msgs import load_typestore
 
-SOURCES = (0x0013A20040000001, 0x0013A20040000002, 0xFFFFFFFFFFFFFFFF, 0)
-GROUND = 0x0013A200400000FF
 STREAM = 48
-TYPES = ("environ_msgs/msg/Pth", "environ_msgs/msg/Wind", "std_msgs/msg/Bool", "x/msg/Y",
-         "nope/Nothing")
-ALPHABET = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./-"
 
 
-class Generator:
-    """Payloads of every kind from one seeded random generator."""
+class Generator(FrameGenerator):
+    """Payloads of every kind: arbitrary bytes, valid frames and damaged ones."""
 
     def __init__(self, rng: random.Random, typestore: Any) -> None:
-        self.rng = rng
-        self.layouts = {s: compile_layout(typestore, TYPES[0], 256, s) for s in (0, 8)}
-        self.plans = {s: compile_layout(typestore, "uavmesh_msgs/msg/RollPlan", 256, s)
-                      for s in (0, 8)}
-
-    def text(self) -> str:
-        return "".join(self.rng.choice(ALPHABET) for _ in range(self.rng.choice((1, 2, 8, 64))))
+        super().__init__(rng)
+        self.layouts = {s: compile_layout(typestore, "environ_msgs/msg/Pth", 256, s)
+                        for s in (0, 8)}
 
     def valid(self, trailer: int) -> bytes:
-        rng, layout = self.rng, self.layouts[trailer]
-        kind = rng.randrange(9)
-        code = rng.choice(SENSOR_CODES[:4] + SENSOR_CODES)
-        frame: Any
+        kind = self.rng.randrange(3)
         if kind == 0:
-            frame = SpecFrame(code, rng.choice(TYPES), self.text(), rng.randbytes(4))
-        elif kind == 1:
-            frame = rng.choice((AckFrame(code), UnknownSensorFrame(code), UnknownHostnameFrame()))
-        elif kind == 2:
-            frame = HostnameFrame(rng.choice(("uav1", self.text())))
-        elif kind == 3:
-            frame = SpecFrame.for_layout(4, "pth", layout)
-        elif kind == 4:
-            size = rng.choice((0, 1, 5, 13, 14, 15, 60))
-            frame = DataFrame(code, rng.randrange(256), rng.uniform(-1e9, 1e9),
-                              rng.randbytes(size))
-        else:
-            frame = DataFrame(4, rng.randrange(256), rng.uniform(0, 1e3),
-                              rng.randbytes(layout.size))
-        return frame.encode()
+            return self.frame().encode()
+        layout = self.layouts[trailer]
+        if kind == 1:
+            return SpecFrame.for_layout(4, "pth", layout).encode()
+        return self.registered_data(layout).encode()
 
     def mutated(self, raw: bytes) -> bytes:
         rng = self.rng
@@ -106,34 +72,10 @@ class Generator:
         return self.mutated(raw) if roll < 0.5 else raw
 
 
-def node(gen: Generator, typestore: Any, signer: Signer | None) -> tuple[
-        LinkEndpoint, ReceiverSession, ManualClock]:
-    clock = ManualClock()
-    receiver = ReceiverSession(typestore, clock, signer=signer, address=GROUND, max_sources=3)
-    endpoint = LinkEndpoint(receiver, signer=signer)
-    down = SenderSession("ground", clock, signer=signer, address=GROUND)
-    down.add_sensor("plan", gen.plans[down.trailer])
-    endpoint.add_sender(SOURCES[0], down)
-    return endpoint, receiver, clock
-
-
-def mismatches(receiver: ReceiverSession, to_receiver: int, bad: int) -> int:
-    """How many of the exact-counter rules the session breaks (0 when all hold)."""
-    every = [*receiver.stats().values(), receiver.stranger_stats()]
-    broken = int(sum(s.frames for s in every) != to_receiver)
-    broken += int(sum(sum(s.bad.values()) for s in every) != bad)
-    for source in every:
-        codes = [*source.codes.values(), *([source.retired] if source.retired else [])]
-        for code in codes:
-            broken += int(code.samples + code.duplicates + sum(code.bad.values()) != code.frames)
-            broken += int(code.drops < 0)
-    return broken
-
-
 def run_stream(gen: Generator, typestore: Any, signer: Signer | None) -> tuple[int, int, int]:
     """One stream: (frames fed, escaped exceptions, counter mismatches)."""
     rng = gen.rng
-    endpoint, receiver, clock = node(gen, typestore, signer)
+    node = fuzz_node(typestore, signer)
     trailer = 8 if signer is not None else 0
     items = [(rng.choice((SOURCES[0],) * 4 + SOURCES), gen.payload(trailer))
              for _ in range(STREAM)]
@@ -141,22 +83,21 @@ def run_stream(gen: Generator, typestore: Any, signer: Signer | None) -> tuple[i
         hello = [HostnameFrame("uav1").encode(),
                  SpecFrame.for_layout(4, "pth", gen.layouts[trailer]).encode()]
         items[:0] = [(SOURCES[0], raw) for raw in hello]
-    to_receiver = bad = escaped = 0
-    outcomes: Counter[Outcome] = Counter()
+    bad = escaped = 0
+    to_receiver: Counter[int] = Counter()
     for source, raw in items:
-        clock.advance(rng.choice((0.0, 0.01, 0.5, 2.0)))
+        node.clock.advance(rng.choice((0.0, 0.01, 0.5, 2.0)))
         wire = signer.sign(source, raw) if signer is not None and rng.random() < 0.9 else raw
         try:
-            result = endpoint.receive(source, wire)
+            result = node.endpoint.receive(source, wire)
         except Exception:
             escaped += 1
             traceback.print_exc(file=sys.stderr)
             continue
-        outcomes[result.outcome] += 1
         if not isinstance(result.frame, SENDER_FRAMES):
-            to_receiver += 1
+            to_receiver[source] += 1
             bad += result.outcome is Outcome.BAD
-    return len(items), escaped, mismatches(receiver, to_receiver, bad)
+    return len(items), escaped, len(counter_mismatches(node.receiver, to_receiver, bad))
 
 
 def emit(name: str, value: float, unit: str, baseline: str, baseline_value: float) -> None:

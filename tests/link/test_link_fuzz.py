@@ -17,17 +17,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.link.link_strategies import mutated
-from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
     BadFrame,
     DataFrame,
     HostnameFrame,
-    LinkEndpoint,
     Outcome,
-    ReceiverSession,
-    SenderSession,
     Signer,
     SpecFrame,
     UnknownHostnameFrame,
@@ -35,12 +31,12 @@ from uavmesh.link import (
     decode,
     encode,
 )
-from uavmesh.link.frames import SENDER_FRAMES, SENSOR_CODES
+from uavmesh.link.frames import SENDER_FRAMES
+from uavmesh.link.fuzzing import GROUND, SOURCES, FrameGenerator, FuzzNode, counter_mismatches
+from uavmesh.link.fuzzing import fuzz_node as _fuzz_node
 from uavmesh.msgs import load_typestore
 
 EXAMPLES = int(os.environ.get("UAVMESH_FUZZ_EXAMPLES", "2000"))
-SOURCES = (0x0013A20040000001, 0x0013A20040000002, 0xFFFFFFFFFFFFFFFF, 0)
-GROUND = 0x0013A200400000FF
 TYPESTORE = load_typestore()
 PTH = compile_layout(TYPESTORE, "environ_msgs/msg/Pth", 256)
 PTH_SIGNED = compile_layout(TYPESTORE, "environ_msgs/msg/Pth", 256, 8)
@@ -60,33 +56,8 @@ def valid_stream(layout: Any) -> st.SearchStrategy[bytes]:
 def frame_pool(seed: int = 2022, size: int = 400) -> list[bytes]:
     """Valid frames of every kind, built once from a seeded generator: drawing from a pool is
     far cheaper than regex-driven strategies, so the fixed budget goes into the session."""
-    rng = random.Random(seed)
-    alphabet = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./-"
-
-    def text() -> str:
-        return "".join(rng.choice(alphabet) for _ in range(rng.choice((1, 2, 8, 64))))
-
-    def type_name() -> str:
-        return rng.choice(["environ_msgs/msg/Pth", "environ_msgs/msg/Wind", "std_msgs/msg/Bool",
-                           "x/msg/Y", "nope/Nothing"])
-
-    def frame() -> Any:
-        code = rng.choice(SENSOR_CODES[:4] + SENSOR_CODES)
-        kind = rng.randrange(6)
-        if kind == 0:
-            return SpecFrame(code, type_name(), text(), rng.randbytes(4))
-        if kind == 1:
-            return AckFrame(code)
-        if kind == 2:
-            return UnknownSensorFrame(code)
-        if kind == 3:
-            return HostnameFrame(text())
-        if kind == 4:
-            return UnknownHostnameFrame()
-        size = rng.choice((0, 1, 5, 13, 14, 15, 60))
-        return DataFrame(code, rng.randrange(256), rng.uniform(-1e9, 1e9), rng.randbytes(size))
-
-    return [frame().encode() for _ in range(size)]
+    generator = FrameGenerator(random.Random(seed))
+    return [generator.frame().encode() for _ in range(size)]
 
 
 POOL = frame_pool()
@@ -111,23 +82,17 @@ def stream(draw: st.DrawFn, layout: Any) -> list[tuple[int, bytes, float]]:
     return items
 
 
-def node(signer: Signer | None) -> tuple[LinkEndpoint, ReceiverSession, ManualClock]:
-    clock = ManualClock()
-    receiver = ReceiverSession(TYPESTORE, clock, signer=signer, address=GROUND, max_sources=3)
-    endpoint = LinkEndpoint(receiver, signer=signer)
-    down = SenderSession("ground", clock, signer=signer, address=GROUND)
-    down.add_sensor("plan", compile_layout(TYPESTORE, "uavmesh_msgs/msg/RollPlan", 256,
-                                           down.trailer))
-    endpoint.add_sender(SOURCES[0], down)
-    return endpoint, receiver, clock
+def fuzz_node(signer: Signer | None) -> FuzzNode:
+    return _fuzz_node(TYPESTORE, signer)
 
 
 REPLY_KINDS = (AckFrame, UnknownSensorFrame, UnknownHostnameFrame, HostnameFrame, SpecFrame)
 
 
 def run_stream(items: list[tuple[int, bytes, float]], signer: Signer | None) -> None:
-    endpoint, receiver, clock = node(signer)
-    outcomes: dict[int, Counter[Outcome]] = {}
+    node = fuzz_node(signer)
+    endpoint, receiver, clock = node.endpoint, node.receiver, node.clock
+    bad = 0
     to_receiver: Counter[int] = Counter()
     for source, raw, dt in items:
         clock.advance(dt)
@@ -136,7 +101,7 @@ def run_stream(items: list[tuple[int, bytes, float]], signer: Signer | None) -> 
         assert isinstance(result.outcome, Outcome)
         if not isinstance(result.frame, SENDER_FRAMES):
             to_receiver[source] += 1
-            outcomes.setdefault(source, Counter())[result.outcome] += 1
+            bad += result.outcome is Outcome.BAD
         for reply in result.replies:
             assert isinstance(decode(reply, source=GROUND, signer=signer), REPLY_KINDS)
         sample = result.sample
@@ -145,19 +110,8 @@ def run_stream(items: list[tuple[int, bytes, float]], signer: Signer | None) -> 
             assert len(sample.payload) == sample.layout.size
             assert set(sample.fields()) == set(sample.layout.fields)
             assert sample.hostname == receiver.hostname(source)
-    stats = receiver.stats()
-    assert len(stats) <= 3
-    every = [*stats.values(), receiver.stranger_stats()]  # strangers hold the evicted, too
-    # Exact: every frame and every bad frame is counted once, with state or without.
-    assert sum(s.frames for s in every) == sum(to_receiver.values())
-    assert sum(sum(s.bad.values()) for s in every) == sum(
-        seen[Outcome.BAD] for seen in outcomes.values())
-    for source_stats in every:
-        assert source_stats.frames <= to_receiver.get(source_stats.address, source_stats.frames)
-        retired = [source_stats.retired] if source_stats.retired is not None else []
-        for code in [*source_stats.codes.values(), *retired]:
-            assert code.drops >= 0 and code.samples <= code.frames
-            assert code.samples + code.duplicates + sum(code.bad.values()) == code.frames
+    assert len(receiver.stats()) <= 3
+    assert counter_mismatches(receiver, to_receiver, bad) == []
 
 
 @pytest.mark.slow
@@ -178,7 +132,8 @@ def test_fuzz_signed_ground_decoding_path(
     if sign:
         run_stream(items, KEY)
         return
-    endpoint, receiver, _clock = node(KEY)
+    node = fuzz_node(KEY)
+    endpoint, receiver = node.endpoint, node.receiver
     for source, raw, _dt in items:
         result = endpoint.receive(source, raw)
         assert result.sample is None and result.replies == ()
@@ -189,7 +144,7 @@ def test_fuzz_signed_ground_decoding_path(
 
 def test_fuzz_target_reaches_samples() -> None:
     """The stream strategy is not vacuous: a plain registration sequence yields samples."""
-    endpoint, _receiver, _clock = node(None)
+    endpoint = fuzz_node(None).endpoint
     source = SOURCES[1]
     endpoint.receive(source, b"2,uav1")
     endpoint.receive(source, SpecFrame.for_layout(4, "pth", PTH).encode())
