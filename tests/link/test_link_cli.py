@@ -65,6 +65,9 @@ def test_decode_bad_frames_exit_1(capsys: pytest.CaptureFixture[str], hex_: str,
     "argv",
     [["frame", "decode", "zz"], ["frame", "decode"], ["frame", "decode", "33", "--bogus"],
      ["frame", "decode", "33", "--type", "nope/msg/Nothing"],
+     ["frame", "decode", "33", "--type", "x=environ_msgs/msg/Pth"],
+     ["frame", "decode", "33", "--type", "4=environ_msgs/msg/Pth", "--type",
+      "4=environ_msgs/msg/Gas"],
      ["frame", "decode", "33", "--key-env", "UAVMESH_TEST_KEY"],
      ["frame", "encode", "ack", "--code", "48"], ["frame", "encode", "data", "--code", "4",
       "--gps-time", "1", "--type", "environ_msgs/msg/Pth", "--field", "nope=1"]],
@@ -111,3 +114,47 @@ def test_signed_round_trip(capsys: pytest.CaptureFixture[str],
     assert info["kind"] == "data" and info["fields"] == {"sensor_id": 0, "ppm": 0.0}
     other = ["--key-env", "UAVMESH_TEST_KEY", "--source", "0013A20040A1B2C4"]
     assert decode_json(capsys, out.strip(), *other)["reason"] == "bad signature"
+
+
+def encode_data(capsys: pytest.CaptureFixture[str], code: int, type_name: str, *extra: str
+                ) -> bytes:
+    rc, out, _ = run(capsys, "frame", "encode", "data", "--code", str(code), "--gps-time",
+                     "1400000000.5", "--type", type_name, *extra)
+    assert rc == 0
+    return bytes.fromhex(out.strip())
+
+
+def decode_lines(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, list[dict]]:
+    rc, out, _err = run(capsys, "frame", "decode", *argv, "--json")
+    return rc, [json.loads(line) for line in out.splitlines()]
+
+
+def test_decode_splits_a_packed_payload_by_the_given_types(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pth = encode_data(capsys, 4, "environ_msgs/msg/Pth", "--field", "pressure=1013.25")
+    gas = encode_data(capsys, 6, "environ_msgs/msg/Gas", "--field", "ppm=2.5")
+    rc, infos = decode_lines(capsys, (pth + gas + pth).hex(), "--type", "environ_msgs/msg/Pth",
+                             "--type", "6=environ_msgs/msg/Gas")
+    assert rc == 0
+    assert [(i["code"], i["type"]) for i in infos] == [
+        (4, "environ_msgs/msg/Pth"), (6, "environ_msgs/msg/Gas"), (4, "environ_msgs/msg/Pth")]
+    assert infos[0]["fields"]["pressure"] == 1013.25 and infos[1]["fields"]["ppm"] == 2.5
+
+
+def test_a_packed_payload_cut_short_keeps_its_whole_frames_and_exits_1(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pth = encode_data(capsys, 4, "environ_msgs/msg/Pth")
+    rc, infos = decode_lines(capsys, (pth + pth[:12]).hex(), "--type", "environ_msgs/msg/Pth")
+    assert rc == 1
+    assert [i["kind"] for i in infos] == ["data", "bad"]
+    assert "payload of 2 bytes" in infos[1]["detail"]  # a header and 2 of 14 bytes
+
+
+def test_without_the_second_codes_type_its_bytes_stay_undecoded(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pth = encode_data(capsys, 4, "environ_msgs/msg/Pth")
+    gas = encode_data(capsys, 6, "environ_msgs/msg/Gas")
+    rc, infos = decode_lines(capsys, (pth + gas).hex(), "--type", "environ_msgs/msg/Pth")
+    assert rc == 0
+    assert infos[1]["code"] == 6 and "fields" not in infos[1]
+    assert bytes.fromhex(infos[1]["payload"]) == gas[10:]

@@ -58,14 +58,21 @@ def _add_key_options(parser: argparse.ArgumentParser) -> None:
 
 def _add_decode(actions: argparse._SubParsersAction) -> None:
     parser = actions.add_parser(
-        "decode", help="decode one frame given in hex",
-        description="Print the decoded frame (exit 0) or why it is bad (exit 1).",
+        "decode", help="decode one radio payload given in hex",
+        description="Print the decoded frame (exit 0) or why it is bad (exit 1). A packed "
+                    "payload (several data frames, one per line in the output) is split by "
+                    "the layouts of the types given with --type.",
     )
-    parser.add_argument("hex", metavar="HEX", help="the frame's bytes in hex (spaces allowed)")
-    parser.add_argument("--type", metavar="TYPE", help="message type, to decode a data frame")
+    parser.add_argument("hex", metavar="HEX",
+                        help="the payload's bytes in hex (spaces allowed)")
+    parser.add_argument(
+        "--type", action="append", default=[], metavar="[CODE=]TYPE",
+        help="message type of a data frame's code (repeatable; without CODE=: the first "
+             "frame's code)")
     _add_layout_options(parser)
     _add_key_options(parser)
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object per frame")
     parser.set_defaults(handler=run_decode)
 
 
@@ -114,13 +121,13 @@ def run_decode(args: argparse.Namespace) -> int:
     try:
         raw = _parse_hex(args.hex)
         signer, source = _signing(args)
-        layout = _layout(args, args.type, signer) if args.type else None
+        layouts = _code_layouts(args, signer)
     except _UsageError as exc:
         return _usage(args, str(exc))
-    info = _decode_info(raw, layout, signer, source)
-    bad = info["kind"] == "bad"
-    print(json.dumps(info) if args.json else _text(info))
-    return EXIT_BAD_FRAME if bad else 0
+    infos = _decode_infos(raw, layouts, signer, source)
+    for info in infos:
+        print(json.dumps(info) if args.json else _text(info))
+    return EXIT_BAD_FRAME if any(info["kind"] == "bad" for info in infos) else 0
 
 
 def run_encode(args: argparse.Namespace) -> int:
@@ -190,12 +197,51 @@ def _layout(args: argparse.Namespace, type_name: str, signer: Signer | None) -> 
         raise _UsageError(str(exc)) from None
 
 
-def _decode_info(
-    raw: bytes, layout: Layout | None, signer: Signer | None, source: int | None
-) -> dict[str, Any]:
-    from uavmesh.link.frames import BadFrame, DataFrame, Reason, decode, describe
+FIRST_CODE = -1
+"""Key of the layout given without ``CODE=``: it decodes the payload's first frame."""
+
+
+def _code_layouts(args: argparse.Namespace, signer: Signer | None) -> dict[int, Layout]:
+    layouts: dict[int, Layout] = {}
+    for given in args.type:
+        code_text, sep, type_name = given.rpartition("=")
+        code = FIRST_CODE
+        if sep:
+            try:
+                code = int(code_text)
+            except ValueError:
+                raise _UsageError(f"--type {given!r}: {code_text!r} is not a code") from None
+        if code in layouts:
+            which = f"code {code}" if code != FIRST_CODE else "the first frame"
+            raise _UsageError(f"--type {given!r}: {which} has a type already")
+        layouts[code] = _layout(args, type_name, signer)
+    return layouts
+
+
+def _decode_infos(
+    raw: bytes, layouts: dict[int, Layout], signer: Signer | None, source: int | None
+) -> list[dict[str, Any]]:
+    """One description per frame of the payload: several when data frames were packed."""
+    from uavmesh.link.frames import DataFrame, decode
+    from uavmesh.link.packing import split_packed
 
     frame = decode(raw, source=source, signer=signer)
+    if not isinstance(frame, DataFrame):
+        return [_describe(frame, None)]
+    if FIRST_CODE in layouts:
+        layouts = {**layouts, frame.code: layouts[FIRST_CODE]}
+
+    def size(code: int) -> int | None:
+        layout = layouts.get(code)
+        return layout.size if layout is not None else None
+
+    return [_describe(part, layouts.get(part.code) if isinstance(part, DataFrame) else None)
+            for part in split_packed(frame, size)]
+
+
+def _describe(frame: Any, layout: Layout | None) -> dict[str, Any]:
+    from uavmesh.link.frames import BadFrame, DataFrame, Reason, describe
+
     if isinstance(frame, DataFrame) and layout is not None and len(frame.payload) != layout.size:
         frame = BadFrame(
             Reason.BAD_LENGTH,
