@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import sys
 from collections.abc import Iterator
 
@@ -9,7 +10,7 @@ import pytest
 
 from uavmesh.cli import main
 from uavmesh.plan import ClusterError, evaluate
-from uavmesh.plan.cluster import ray_map
+from uavmesh.plan.cluster import check_reachable, ray_map
 
 
 @pytest.fixture
@@ -32,6 +33,31 @@ def test_cli_without_ray_says_how_to_install(
 def test_ray_and_workers_together_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["evaluate", "--no-progress", "--ray", "--workers", "2"]) == 2
     assert "--ray or --workers" in capsys.readouterr().err
+
+
+def free_loopback_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@pytest.mark.parametrize("form", ["127.0.0.1:{port}", "ray://127.0.0.1:{port}"])
+def test_an_address_where_nothing_listens_fails_at_once(form: str) -> None:
+    address = form.format(port=free_loopback_port())
+    with pytest.raises(ClusterError, match="cannot reach Ray"):
+        check_reachable(address, timeout_s=2.0)
+
+
+def test_a_listening_head_passes_the_probe() -> None:
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        check_reachable(f"127.0.0.1:{server.getsockname()[1]}")
+
+
+@pytest.mark.parametrize("address", ["auto", "local", "ray-head"])
+def test_addresses_without_a_port_are_left_to_ray(address: str) -> None:
+    check_reachable(address)  # no probe: returns without connecting anywhere
 
 
 @pytest.fixture(scope="module")

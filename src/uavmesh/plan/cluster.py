@@ -11,17 +11,22 @@ depend on the host's thread count), so a summary is identical to the one of ``--
 from __future__ import annotations
 
 import logging
+import socket
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from uavmesh.plan.errors import ClusterError
 
-__all__ = ["LOCAL_RAY", "ray_map", "require_ray"]
+__all__ = ["LOCAL_RAY", "check_reachable", "ray_map", "require_ray"]
 
 logger = logging.getLogger(__name__)
 
 LOCAL_RAY = "local"
 """The address that means: start (or reuse) a Ray on this machine."""
+
+PROBE_TIMEOUT_S = 5.0
+"""How long a cluster's head may take to accept a TCP connection before we give up (Ray
+itself retries an unreachable address for a minute or more)."""
 
 MISSING_RAY = "Ray is not installed; install the cluster extra: pip install -e '.[cluster]'"
 
@@ -42,6 +47,19 @@ def _import_ray() -> Any:
     return ray
 
 
+def check_reachable(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> None:
+    """Raise :class:`ClusterError` at once when nothing accepts a connection at a
+    ``[ray://]HOST:PORT`` address; other forms (``auto``, local) are left to Ray."""
+    host, sep, port_text = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port_text.isdigit():
+        return
+    try:
+        with socket.create_connection((host.strip("[]"), int(port_text)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ClusterError(f"cannot reach Ray at {address!r}: {exc}") from exc
+
+
 def _connect(ray: Any, address: str) -> bool:
     """Connect (or start a local Ray); True when this call did, so it also shuts it down."""
     if ray.is_initialized():
@@ -50,7 +68,10 @@ def _connect(ray: Any, address: str) -> bool:
         if address == LOCAL_RAY:
             ray.init(include_dashboard=False, log_to_driver=False)
         else:
+            check_reachable(address)
             ray.init(address=address, log_to_driver=False)
+    except ClusterError:
+        raise
     except Exception as exc:  # ray raises ConnectionError, RuntimeError, ValueError...
         raise ClusterError(f"cannot connect to Ray at {address!r}: {exc}") from exc
     logger.info("ray: %s", ray.cluster_resources())
