@@ -237,6 +237,12 @@ def run_in_process(block: Block, command: str, cwd: Path) -> str | None:
     return out.getvalue()
 
 
+def default_sigint() -> None:
+    """Ctrl-C as in a terminal: a test run in the background of a non-interactive shell
+    inherits SIGINT ignored, and a shell cannot undo that for its commands."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_console_command(
     block: Block, command: str, expected: list[str], cwd: Path, env: dict[str, str]
 ) -> str:
@@ -251,7 +257,7 @@ def run_console_command(
             return in_process
     process = subprocess.Popen(
         ["bash", "-c", command], cwd=cwd, env=env, text=True, start_new_session=True,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=default_sigint,
     )
     if "interrupt" not in block.options:
         try:

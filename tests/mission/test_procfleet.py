@@ -49,12 +49,19 @@ def missions() -> Iterator[list[subprocess.Popen[bytes]]]:
             mission.communicate()
 
 
+def _default_sigint() -> None:
+    """Ctrl-C as in a terminal: a test run in the background of a non-interactive shell
+    inherits SIGINT ignored, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(out: Path, missions: list[subprocess.Popen[bytes]],
            duration: float = 600.0) -> subprocess.Popen[bytes]:
     argv = [sys.executable, "-m", "uavmesh", "mission", "--processes", "--uavs", "2",
             "--duration", str(duration), "--speed", "5", "--seed", "3", "--policy", "lawnmower",
             "--out", str(out), "--quiet"]
-    mission = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    mission = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               preexec_fn=_default_sigint)
     missions.append(mission)
     started = out / "config" / "ground.toml"  # written once every aircraft runs
     deadline = time.monotonic() + START_S
