@@ -8,8 +8,8 @@ import numpy as np
 
 from uavmesh.clock import ManualClock
 from uavmesh.plan import Aircraft
-from uavmesh.sim import Plan, PlanGuard, SafeLoiter, SimFlight
-from uavmesh.sim.guard import GuardCounts, Verdict
+from uavmesh.sim import FlightState, Plan, PlanGuard, SafeLoiter, SimFlight
+from uavmesh.sim.guard import GuardCounts, PlanOnSteps, RollLaw, Verdict
 from uavmesh.uav.gpstime import unix_to_gps
 
 SHAPE = (100, 50)
@@ -26,8 +26,8 @@ def guarded_flight(pose: tuple[float, float, float]) -> tuple[SimFlight, ManualC
     return flight, clock
 
 
-def on_map(flight: SimFlight) -> bool:
-    return all(0 <= round(s.x) < SHAPE[0] and 0 <= round(s.y) < SHAPE[1]
+def on_map(flight: SimFlight, shape: tuple[int, int] = SHAPE) -> bool:
+    return all(0 <= round(s.x) < shape[0] and 0 <= round(s.y) < shape[1]
                for s in flight.trajectory)
 
 
@@ -91,24 +91,44 @@ def bare_guard() -> PlanGuard:
     return PlanGuard(SafeLoiter(SHAPE, dt=DT), stale_after_s=2.0)
 
 
-def no_older_plan(_t: float, _a: Aircraft) -> None:
-    return None
+def loiter_law(guard: PlanGuard) -> RollLaw:
+    """The law of a guarded flight: the scheduled roll, else the guard's loiter."""
+
+    def law(_step: int, scheduled: float | None, a: Aircraft, last: float) -> float:
+        if scheduled is not None:
+            return scheduled
+        return guard.loiter(FlightState(0.0, a.x, a.y, a.psi, last))
+
+    return law
+
+
+def laid(guard: PlanGuard, aircraft: Aircraft, n_rolls: int, start: float, plan_dt: float,
+         now: float, roll: float = 0.0) -> PlanOnSteps:
+    """A plan of ``n_rolls`` on steps of ``DT`` from GPS ``now``, no older plan."""
+    times = [now + k * DT for k in range(round((start + n_rolls * plan_dt - now) / DT) + 1)]
+    lead = [None for t in times if t < start]
+    indices = [int((t - start) / plan_dt) for t in times if start <= t < start + n_rolls * plan_dt]
+    return PlanOnSteps(aircraft, roll, 0, DT, loiter_law(guard), lead, indices)
+
+
+def vet(guard: PlanGuard, rolls: tuple[float, ...], start: float, plan_dt: float, now: float,
+        aircraft: Aircraft) -> Verdict:
+    return guard.vet(rolls, start, plan_dt, now, laid(guard, aircraft, len(rolls), start,
+                                                      plan_dt, now))
 
 
 def test_each_verdict_is_counted_once_per_plan() -> None:
     guard = bare_guard()
     centre, near_edge = Aircraft(50.0, 25.0, 0.0), Aircraft(92.0, 25.0, 0.0)
     for _ in range(2):
-        assert guard.vet((0.1,) * 5, 0.0, DT, 0.0, centre, DT, no_older_plan) == Verdict(5, "ok")
+        assert vet(guard, (0.1,) * 5, 0.0, DT, 0.0, centre) == Verdict(5, "ok")
         # Two rolls held 2 s each from 8 cells before the east edge: only the first is safe.
-        assert guard.vet((0.0, 0.0), 0.0, 2.0, 0.0, near_edge, DT, no_older_plan) == Verdict(
-            1, "cut")
-        assert guard.vet((0.0,) * 5, 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0), DT,
-                         no_older_plan) == Verdict(0, "would leave no loiter inside the map")
-        assert guard.vet((0.1,) * 5, 0.0, DT, 9.0, centre, DT, no_older_plan) == Verdict(
-            0, "stale")
+        assert vet(guard, (0.0, 0.0), 0.0, 2.0, 0.0, near_edge) == Verdict(1, "cut")
+        assert vet(guard, (0.0,) * 5, 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0)) == Verdict(
+            0, "would leave no loiter inside the map")
+        assert vet(guard, (0.1,) * 5, 0.0, DT, 9.0, centre) == Verdict(0, "stale")
     # One more refusal, so that no two counters end equal by chance.
-    assert guard.vet((0.0,), 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0), DT, no_older_plan).keep == 0
+    assert vet(guard, (0.0,), 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0)).keep == 0
     assert guard.counts == GuardCounts(checked=9, accepted=2, cut=2, refused=3, stale=2)
 
 
@@ -116,16 +136,53 @@ def test_staleness_bounds() -> None:
     guard = bare_guard()
     centre = Aircraft(50.0, 25.0, 0.0)
     # Started exactly stale_after_s ago and still running: flown.
-    assert guard.vet((0.1,) * 20, 8.0, DT, 10.0, centre, DT, no_older_plan).keep > 0
+    assert vet(guard, (0.1,) * 20, 8.0, DT, 10.0, centre).keep > 0
     # Started 1 s ago, ten rolls of 0.2 s: it ends 1 s from now, so it is not over.
-    assert guard.vet((0.1,) * 10, 9.0, DT, 10.0, centre, DT, no_older_plan).keep > 0
+    assert vet(guard, (0.1,) * 10, 9.0, DT, 10.0, centre).keep > 0
     # Ended exactly now: nothing left to fly.
-    assert guard.vet((0.1,) * 5, 9.0, DT, 10.0, centre, DT, no_older_plan) == Verdict(0, "stale")
+    assert vet(guard, (0.1,) * 5, 9.0, DT, 10.0, centre) == Verdict(0, "stale")
 
 
-def test_in_flight_backstop_counts_each_step_off_the_map() -> None:
+def test_the_backstop_sees_one_step_ahead() -> None:
     guard = bare_guard()
-    assert guard.in_flight(0.0, Aircraft(50.0, 25.0, 0.0), DT)
-    assert not guard.in_flight(0.0, Aircraft(99.4, 25.0, 0.0), DT)
-    assert not guard.in_flight(0.0, Aircraft(99.4, 25.0, 0.0), DT)
-    assert guard.counts.in_flight == 2
+    assert guard.keeps_on_map(0.0, Aircraft(50.0, 25.0, 0.0), DT)
+    assert not guard.keeps_on_map(0.0, Aircraft(99.4, 25.0, 0.0), DT)
+
+
+def fly_history(shape: tuple[int, int], pose: tuple[float, float, float],
+                history: list[tuple[float, float, tuple[float, ...], float]]) -> SimFlight:
+    """Per event: advance the clock, then send a plan from ``offset`` s after the aircraft's
+    time; at the end 20 s without a plan."""
+    clock = ManualClock(T0)
+    flight = SimFlight(clock, pose, map_size=shape, dt=DT)
+    loiter = SafeLoiter(shape, dt=DT)
+    flight.fallback = loiter
+    flight.guard = PlanGuard(loiter, stale_after_s=2.0)
+    for k, (advance, offset, rolls, plan_dt) in enumerate(history):
+        clock.advance(advance)
+        flight.apply_plan(Plan(unix_to_gps(flight.state.time) + offset, plan_dt, rolls, k))
+    clock.advance(20.0)
+    flight.advance()
+    return flight
+
+
+def test_a_plan_that_arrives_during_a_right_hand_loiter_is_checked_from_that_loiter() -> None:
+    """Found by the property test: the guard imagined the steps before the plan's start
+    loitering left (it started from roll 0), the aircraft loitered right, and the plan then
+    flew it off the south edge."""
+    flight = fly_history((30, 20), (3.0, 3.0, 0.0), [
+        (1.763, 0.0371, (0.0,) * 3, 0.4),
+        (11.0, 0.0371, (-0.125,) * 4, 1.0),  # the first has ended: the aircraft loiters right
+    ])
+    assert flight.trajectory[63].roll < 0  # it did loiter right when the plan came
+    assert on_map(flight, (30, 20)) and flight.left_map_at is None
+
+
+def test_a_plan_starting_on_a_step_flies_from_the_step_the_guard_checked() -> None:
+    """Found by the property test: a plan starting exactly at a step's time (to rounding) was
+    checked as starting at that step and flown from the next one."""
+    flight = fly_history((30, 20), (6.0, 15.0, 0.0), [
+        (3.0, 0.0, (0.0,) * 3, DT), (6.4375, 0.0, (-0.375,), DT), (1.5, 0.0, (0.0,) * 2, DT),
+        (25.5, DT, (0.0, 0.0), 1.0),
+    ])
+    assert on_map(flight, (30, 20)) and flight.left_map_at is None

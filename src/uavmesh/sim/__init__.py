@@ -11,7 +11,7 @@ world's atmosphere at the aircraft. A node runs them when given :data:`SIMULATOR
 from uavmesh.sim.errors import SimError
 from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.sim.flight import FlightState, Plan, SimFlight
-from uavmesh.sim.guard import GuardCounts, PlanGuard
+from uavmesh.sim.guard import GuardCounts, PlanGuard, PlanOnSteps
 from uavmesh.sim.onboard import SIM_SENSOR_KINDS, SIM_STEP_S, SIMULATOR, NodeSimulator
 from uavmesh.sim.sensors import (
     SimGas,
@@ -32,6 +32,7 @@ __all__ = [
     "NodeSimulator",
     "Plan",
     "PlanGuard",
+    "PlanOnSteps",
     "SafeLoiter",
     "SimError",
     "SimFlight",

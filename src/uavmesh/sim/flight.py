@@ -6,7 +6,10 @@ loiter roll, or flies the roll its :attr:`SimFlight.fallback` picks from its sta
 sets a geofenced loiter). Uplinked
 ``uavmesh_msgs/msg/RollPlan`` messages (``header.stamp``: GPS time at which ``roll[0]``
 starts; each roll held ``dt`` seconds) replace the loiter while they last; a newer plan
-overrides an older one from its start on.
+overrides an older one from its start on. A plan is laid on the flight's own steps once, on
+receipt (each step flies the roll planned at the GPS time it begins), and those steps are
+what flies: the on-board guard (:attr:`SimFlight.guard`) checks exactly them, with the same
+roll law, from the aircraft's state and roll at receipt.
 
 Positions are map cells (1 cell = 10 m), ``x`` east and ``y`` north; :attr:`SimFlight.cell`
 is the cell the aircraft is in. The flight advances lazily to the clock's time in fixed steps
@@ -28,7 +31,7 @@ import numpy as np
 from uavmesh.clock import Clock
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.plan.aircraft import MAX_ROLL, Aircraft
-from uavmesh.sim.guard import PlanGuard
+from uavmesh.sim.guard import PlanGuard, PlanOnSteps
 from uavmesh.uav.bus import Bus, BusMessage, Subscription
 from uavmesh.uav.gpstime import unix_to_gps
 from uavmesh.uav.messages import time_seconds
@@ -82,10 +85,15 @@ class Plan:
         keep = math.ceil((gps_time - self.start) / self.dt - 1e-9)
         return None if keep <= 0 else Plan(self.start, self.dt, self.rolls[:keep], self.round_id)
 
-    def roll_at(self, gps_time: float) -> float | None:
+    def index_at(self, gps_time: float) -> int | None:
+        """The index of the roll flying at ``gps_time`` (None: before or after the plan)."""
         if not self.start <= gps_time < self.end:
             return None
-        return self.rolls[min(int((gps_time - self.start) / self.dt), len(self.rolls) - 1)]
+        return min(int((gps_time - self.start) / self.dt), len(self.rolls) - 1)
+
+    def roll_at(self, gps_time: float) -> float | None:
+        index = self.index_at(gps_time)
+        return None if index is None else self.rolls[index]
 
     @classmethod
     def from_msg(cls, msg: Any) -> Plan:
@@ -127,7 +135,8 @@ class SimFlight:
         self._steps = 0
         self._time = self._t0
         self._roll = self.loiter_roll
-        self._plans: list[Plan] = []
+        self._schedule: dict[int, float] = {}
+        """Planned roll of each step to come, by step index (steps begin at ``t0 + k dt``)."""
         self._lock = threading.RLock()
         self._subscription: Subscription | None = None
         self.trajectory: deque[FlightState] = deque(maxlen=history)
@@ -144,18 +153,24 @@ class SimFlight:
         if not plan.rolls or not plan.dt > 0:
             log.warning("ignoring an empty roll plan (round %d)", plan.round_id)
             return
+        if not all(math.isfinite(v) for v in (plan.start, plan.dt, *plan.rolls)):
+            log.warning("ignoring a roll plan with a non-finite time or roll (round %d)",
+                        plan.round_id)
+            return
         with self._lock:
             self.advance()
-            # Keep older plans that have not ended yet: the newer one overrides them only
-            # from its start on (the next round's plan arrives before the current one ends).
-            now = self.gps_time(self._time)
             self.plans_received += 1
-            guarded = self._guarded(plan, now)
-            if guarded is None:
+            first, laid = self._lay(plan)
+            indices = self._guarded(plan, first, laid)
+            if indices is None:
                 return
-            # A newer plan overrides older ones from its start on: they never fly again after.
-            older = (p.until(guarded.start) for p in self._plans if p.end > now)
-            self._plans = [p for p in older if p is not None] + [guarded]
+            # A newer plan overrides older ones from its start on: they never fly again after
+            # (older plans keep the steps before it: the next round's plan arrives before the
+            # current one ends).
+            for step in [k for k in self._schedule if k >= first]:
+                del self._schedule[step]
+            for offset, index in enumerate(indices):
+                self._schedule[first + offset] = plan.rolls[index]
         log.debug(
             "plan of round %d: %d rolls from GPS %.3f", plan.round_id, len(plan.rolls), plan.start
         )
@@ -173,36 +188,55 @@ class SimFlight:
             self._subscription.close()
             self._subscription = None
 
-    def _guarded(self, plan: Plan, now: float) -> Plan | None:
-        """``plan`` as the guard lets it fly (maybe cut short), or None: not at all."""
+    def _gps_of_step(self, step: int) -> float:
+        """GPS time at which step ``step`` begins."""
+        return self.gps_time(self._t0 + step * self.dt)
+
+    def _lay(self, plan: Plan) -> tuple[int, list[int]]:
+        """The plan on this flight's steps, once (a later change of the GPS time fit does not
+        move it, so it flies as the guard checked it): the first step from now on that begins
+        at or after the plan's start, and for each step from there on, while the plan lasts,
+        the index of the roll it flies."""
+        now = self._gps_of_step(self._steps)
+        step = self._steps + max(0, math.floor((plan.start - now) / self.dt) - 1)
+        while step > self._steps and self._gps_of_step(step - 1) >= plan.start:
+            step -= 1
+        while self._gps_of_step(step) < plan.start:
+            step += 1
+        first, indices = step, []
+        while (index := plan.index_at(self._gps_of_step(step))) is not None:
+            indices.append(index)
+            step += 1
+        return first, indices
+
+    def _guarded(self, plan: Plan, first: int, indices: list[int]) -> list[int] | None:
+        """The plan's steps as the guard lets them fly (maybe cut short), or None: not at all."""
         if self.guard is None:
-            return plan
-        current = [p for p in self._plans if p.end > now]
-
-        def before(t: float, _a: Aircraft) -> float | None:
-            return _planned(current, t)
-
-        verdict = self.guard.vet(plan.rolls, plan.start, plan.dt, now, self.aircraft, self.dt,
-                                 before)
+            return indices
+        lead = [self._schedule.get(k) for k in range(self._steps, first)]
+        laid = PlanOnSteps(self.aircraft, self._roll, self._steps, self.dt, self._law, lead,
+                           indices)
+        verdict = self.guard.vet(plan.rolls, plan.start, plan.dt,
+                                 self._gps_of_step(self._steps), laid)
         if verdict.keep == len(plan.rolls):
-            return plan
-        log.info("plan of round %d: %s; %s", plan.round_id,
-                 "would leave no loiter inside the map" if verdict.keep else verdict.reason,
+            return indices
+        log.info("plan of round %d: %s; %s", plan.round_id, verdict.reason,
                  f"flying {verdict.keep} of its {len(plan.rolls)} rolls" if verdict.keep
                  else "not flown")
-        if verdict.keep == 0:
-            return None
-        return Plan(plan.start, plan.dt, plan.rolls[:verdict.keep], plan.round_id)
+        return indices[:laid.flown(verdict.keep)] if verdict.keep else None
 
-    def _roll_for(self, system_time: float) -> float:
-        roll = _planned(self._plans, self.gps_time(system_time))
-        if roll is not None:
-            roll = float(np.clip(roll, -MAX_ROLL, MAX_ROLL))
-            if self.guard is None or self.guard.in_flight(roll, self.aircraft, self.dt):
-                return roll
-        if self.fallback is not None:
-            return float(np.clip(self.fallback(self._state()), -MAX_ROLL, MAX_ROLL))
-        return self.loiter_roll
+    def _law(self, step: int, scheduled: float | None, aircraft: Aircraft, last: float) -> float:
+        """The roll flown in ``step`` (see :data:`uavmesh.sim.guard.RollLaw`), backstop aside."""
+        if scheduled is not None:
+            return float(np.clip(scheduled, -MAX_ROLL, MAX_ROLL))
+        return self._unplanned(step, aircraft, last)
+
+    def _unplanned(self, step: int, aircraft: Aircraft, last: float) -> float:
+        if self.fallback is None:
+            return self.loiter_roll
+        a = aircraft
+        state = FlightState(self._t0 + step * self.dt, a.x, a.y, a.psi, last)
+        return float(np.clip(self.fallback(state), -MAX_ROLL, MAX_ROLL))
 
     # -- flying ------------------------------------------------------------------------------
 
@@ -215,7 +249,14 @@ class SimFlight:
             return self._state()
 
     def _step(self) -> None:
-        self._roll = self._roll_for(self._time)
+        scheduled = self._schedule.pop(self._steps, None)
+        roll = self._law(self._steps, scheduled, self.aircraft, self._roll)
+        if (scheduled is not None and self.guard is not None
+                and not self.guard.keeps_on_map(roll, self.aircraft, self.dt)):
+            # Never where the guard's prediction holds (it flies this law): a backstop.
+            self.guard.counts.in_flight += 1
+            roll = self._unplanned(self._steps, self.aircraft, self._roll)
+        self._roll = roll
         self.aircraft.step(self._roll, self.dt)
         self._steps += 1
         self._time = self._t0 + self._steps * self.dt
@@ -226,7 +267,6 @@ class SimFlight:
             log.warning(
                 "simulated aircraft left the %dx%d map at cell %s", *self.map_size, state.cell
             )
-        self._plans = [p for p in self._plans if p.end > self.gps_time(self._time)]
 
     def _state(self) -> FlightState:
         a = self.aircraft
@@ -245,11 +285,3 @@ class SimFlight:
     def on_map(self) -> bool:
         return self.aircraft.on_map(self.map_size)
 
-
-def _planned(plans: Sequence[Plan], gps: float) -> float | None:
-    """The roll the newest of ``plans`` flying at GPS ``gps`` commands, or None."""
-    for plan in reversed(plans):
-        roll = plan.roll_at(gps)
-        if roll is not None:
-            return roll
-    return None
