@@ -82,3 +82,12 @@ def test_successive_plans_fly_back_to_back() -> None:
     assert rolls[:1] == [0.3]
     assert rolls[1:11] == [0.1] * 10
     assert rolls[11:21] == [-0.2] * 10
+
+
+def test_settled_where_a_loiter_circle_fits_either_way_round() -> None:
+    loiter = SafeLoiter(SHAPE)
+    assert loiter.settled(50.0, 25.0, 0.0)
+    # Heading north by the east edge: the right-hand circle would not fit, the left one does.
+    assert loiter.settled(97.0, 25.0, math.pi / 2)
+    assert not loiter.settled(98.5, 25.0, math.pi / 2)
+    assert not loiter.settled(1.0, 25.0, 0.0)

@@ -39,6 +39,7 @@ def test_a_plan_straight_off_the_map_is_cut_and_the_aircraft_loiters_inside() ->
     clock.advance(60.0)
     flight.advance()
     assert on_map(flight) and flight.left_map_at is None
+    assert flight.guard.counts.in_flight == 0  # the cut plan flew as checked: no backstop
 
 
 def test_without_the_guard_the_same_plan_leaves_the_map() -> None:
@@ -113,8 +114,7 @@ def laid(guard: PlanGuard, aircraft: Aircraft, n_rolls: int, start: float, plan_
 
 def vet(guard: PlanGuard, rolls: tuple[float, ...], start: float, plan_dt: float, now: float,
         aircraft: Aircraft) -> Verdict:
-    return guard.vet(rolls, start, plan_dt, now, laid(guard, aircraft, len(rolls), start,
-                                                      plan_dt, now))
+    return guard.vet(rolls, start, now, laid(guard, aircraft, len(rolls), start, plan_dt, now))
 
 
 def test_each_verdict_is_counted_once_per_plan() -> None:
@@ -129,7 +129,8 @@ def test_each_verdict_is_counted_once_per_plan() -> None:
         assert vet(guard, (0.1,) * 5, 0.0, DT, 9.0, centre) == Verdict(0, "stale")
     # One more refusal, so that no two counters end equal by chance.
     assert vet(guard, (0.0,), 0.0, DT, 0.0, Aircraft(99.0, 25.0, 0.0)).keep == 0
-    assert guard.counts == GuardCounts(checked=9, accepted=2, cut=2, refused=3, stale=2)
+    assert guard.counts == GuardCounts(checked=9, accepted=2, cut=2, refused=3, stale=2,
+                                       in_flight=0)
 
 
 def test_staleness_bounds() -> None:
@@ -186,3 +187,69 @@ def test_a_plan_starting_on_a_step_flies_from_the_step_the_guard_checked() -> No
         (25.5, DT, (0.0, 0.0), 1.0),
     ])
     assert on_map(flight, (30, 20)) and flight.left_map_at is None
+
+
+MAX = math.radians(40)
+
+
+def test_an_older_plan_that_leaves_the_map_before_the_new_one_starts_refuses_it() -> None:
+    guard = bare_guard()
+    steps = PlanOnSteps(Aircraft(97.0, 25.0, 0.0), 0.0, 0, DT, loiter_law(guard),
+                        [0.0] * 10, [0] * 5)  # 2 s straight east first: off the map
+    assert guard.vet((0.5,), 2.0, 0.0, steps) == Verdict(0, "would leave no loiter inside the map")
+    assert guard.counts.refused == 1
+
+
+def test_a_cut_may_keep_a_single_step() -> None:
+    assert vet(bare_guard(), (0.0,) * 5, 0.0, DT, 0.0, Aircraft(98.5, 25.0, 0.0)) == Verdict(
+        1, "cut")
+
+
+def test_a_cut_ends_where_a_roll_ends_never_inside_one() -> None:
+    """Half-way into the second roll (a hard turn) the loiter could take over, but the plan can
+    only be cut between rolls: after the first (straight at the edge) it cannot."""
+    assert vet(bare_guard(), (0.0, MAX, 0.0), 0.0, 1.0, 0.0, Aircraft(97.5, 25.0, 0.0)) == Verdict(
+        0, "would leave no loiter inside the map")
+
+
+def test_the_guard_asks_the_flights_law_for_each_step_in_turn() -> None:
+    guard = bare_guard()
+    asked: list[int] = []
+    loiter = loiter_law(guard)
+
+    def law(step: int, scheduled: float | None, a: Aircraft, last: float) -> float:
+        asked.append(step)
+        return loiter(step, scheduled, a, last)
+
+    guard.vet((0.1,) * 3, 1.0, 0.0, PlanOnSteps(Aircraft(50.0, 25.0, 0.0), 0.0, 7, DT, law,
+                                                [None] * 2, [0, 1, 2]))
+    # Each prefix's tail starts where the plan's flight left it: steps 7-11, then tails.
+    assert asked[:5] == [7, 8, 9, 10, 11] and asked[5:7] == [12, 13]
+
+
+def test_the_loiter_after_a_plan_must_settle_within_tail_steps() -> None:
+    """With a loiter that fits only far from the south edge, a plan ending near it heading
+    south needs that many steps of loiter to turn and reach where a circle fits: 30 (the
+    default tail) from 4.4 cells in, 31 from 4.0."""
+    loiter = SafeLoiter(SHAPE, margin=14.0, dt=DT)
+    law = loiter_law(PlanGuard(loiter, 2.0))
+
+    def keep(y: float, **tail: int) -> int:
+        steps = PlanOnSteps(Aircraft(50.0, y, -math.pi / 2), 0.0, 0, DT, law, [], [0])
+        return PlanGuard(loiter, stale_after_s=2.0, **tail).vet((0.0,), 0.0, 0.0, steps).keep
+
+    assert (keep(4.4), keep(4.0)) == (1, 0)
+    assert (keep(4.4, tail_steps=29), keep(4.4, tail_steps=31), keep(4.0, tail_steps=31)) == (
+        0, 1, 1)
+
+
+def test_a_plan_with_a_non_finite_time_or_roll_is_ignored() -> None:
+    flight, clock = guarded_flight((50.0, 25.0, 0.0))
+    start = unix_to_gps(T0)
+    for plan in (Plan(start, DT, (0.1, math.nan), 1), Plan(math.inf, DT, (0.1,), 2),
+                 Plan(start, math.inf, (0.1,), 3)):
+        flight.apply_plan(plan)
+    assert flight.guard is not None and flight.guard.counts.checked == 0
+    assert flight.plans_received == 0
+    clock.advance(2.0)
+    assert all(s.roll != 0.1 for s in flight.trajectory)

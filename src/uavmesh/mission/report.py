@@ -235,13 +235,14 @@ def _pct(value: float | None) -> str:
 
 def plans_table(result: MissionResult) -> list[str]:
     out = ["| UAV | plans sent | received on board | late | cut by the ground's geofence |"
-           " cut on board | stale, dropped on board |"
+           " cut on board (refused whole) | stale, dropped on board | backstop steps on board |"
            " steps under a plan (%) | flown as planned (%) | left the map |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for u in result.uavs:
         left = "never" if u.left_map_at is None else f"at {u.left_map_at:.1f} s"
         out.append(f"| {u.uav} | {u.plans_sent} | {u.plans_received} | {u.plans_late} |"
-                   f" {u.geofence_cuts} | {u.onboard_cuts} | {u.onboard_stale} |"
+                   f" {u.geofence_cuts} | {u.onboard_cuts} ({u.onboard_refused}) |"
+                   f" {u.onboard_stale} | {u.onboard_backstop} |"
                    f" {_pct(u.plan_covered)} | {_pct(u.plan_followed)} |"
                    f" {left} |")
     return out

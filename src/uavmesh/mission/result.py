@@ -51,6 +51,11 @@ class UavSummary:
     """Plans the aircraft's own guard cut short or refused (they would have led off the map)."""
     onboard_stale: int = 0
     """Plans the aircraft dropped because their start had passed by more than a round."""
+    onboard_refused: int = 0
+    """Of ``onboard_cuts``, the plans refused whole (not even their first roll was safe)."""
+    onboard_backstop: int = 0
+    """Steps where the aircraft replaced a planned roll by its loiter's while flying (the next
+    step would have left the map: never where the guard's check of the plan holds)."""
     plan_covered: float | None = None
     plan_followed: float | None = None
     off_map_steps: int | None = None

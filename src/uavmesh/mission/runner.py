@@ -330,6 +330,7 @@ class Mission:
                 plans_sent=live.loop.stats.plans_sent[h], plans_received=len(flown.received),
                 plans_late=flown.late(), geofence_cuts=live.loop.planner.geofence_cuts[i],
                 onboard_cuts=guard.cut + guard.refused, onboard_stale=guard.stale,
+                onboard_refused=guard.refused, onboard_backstop=guard.in_flight,
                 plan_covered=follow.covered,
                 plan_followed=follow.followed, off_map_steps=off,
                 left_map_at=None if left is None else unix_to_gps(left) - live.gps0,

@@ -73,6 +73,11 @@ class SafeLoiter:
         nx, ny = self.map_size
         return reach <= cx <= nx - 1 - reach and reach <= cy <= ny - 1 - reach
 
+    def settled(self, x: float, y: float, psi: float) -> bool:
+        """Whether the loiter from this pose flies a circle that fits (either way round): it
+        then holds that circle, on the map, for as long as it flies without a plan."""
+        return any(self.circle_fits(*self.centre(x, y, psi, sign)) for sign in (1.0, -1.0))
+
     def __call__(self, state: _State) -> float:
         first = 1.0 if state.roll >= 0 else -1.0
         for sign in (first, -first):

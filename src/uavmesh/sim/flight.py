@@ -216,8 +216,7 @@ class SimFlight:
         lead = [self._schedule.get(k) for k in range(self._steps, first)]
         laid = PlanOnSteps(self.aircraft, self._roll, self._steps, self.dt, self._law, lead,
                            indices)
-        verdict = self.guard.vet(plan.rolls, plan.start, plan.dt,
-                                 self._gps_of_step(self._steps), laid)
+        verdict = self.guard.vet(plan.rolls, plan.start, self._gps_of_step(self._steps), laid)
         if verdict.keep == len(plan.rolls):
             return indices
         log.info("plan of round %d: %s; %s", plan.round_id, verdict.reason,

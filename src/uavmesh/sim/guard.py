@@ -37,7 +37,8 @@ class GuardCounts:
     refused: int = 0
     """Not flown at all: even their first roll left no loiter inside."""
     stale: int = 0
-    """Dropped: their start had passed by more than ``stale_after_s``, or they had ended."""
+    """Dropped: their start had passed by more than ``stale_after_s``, or no step of them was
+    left to fly (they had ended)."""
     in_flight: int = 0
     """Steps where a planned roll was replaced by the loiter's while flying."""
 
@@ -88,12 +89,12 @@ class PlanGuard:
     fits, on the map all along (a fitting circle then holds for ever)."""
     counts: GuardCounts = field(default_factory=GuardCounts)
 
-    def vet(self, rolls: Sequence[float], start: float, plan_dt: float, now: float,
+    def vet(self, rolls: Sequence[float], start: float, now: float,
             laid: PlanOnSteps) -> Verdict:
-        """How many of a plan's ``rolls`` (from GPS ``start``, each held ``plan_dt``) to fly,
-        at GPS ``now``; ``laid``: the plan on the flight's steps. Counts the verdict."""
+        """How many of a plan's ``rolls`` (the first from GPS ``start``) to fly, at GPS
+        ``now``; ``laid``: the plan on the flight's steps. Counts the verdict."""
         self.counts.checked += 1
-        verdict = self._verdict(rolls, start, plan_dt, now, laid)
+        verdict = self._verdict(rolls, start, now, laid)
         if verdict.reason == "stale":
             self.counts.stale += 1
         elif verdict.keep == 0:
@@ -104,10 +105,10 @@ class PlanGuard:
             self.counts.accepted += 1
         return verdict
 
-    def _verdict(self, rolls: Sequence[float], start: float, plan_dt: float, now: float,
+    def _verdict(self, rolls: Sequence[float], start: float, now: float,
                  laid: PlanOnSteps) -> Verdict:
         indices = laid.indices
-        if start < now - self.stale_after_s or start + plan_dt * len(rolls) <= now or not indices:
+        if start < now - self.stale_after_s or not indices:  # or no step of it is left
             return Verdict(0, "stale")
         first = _Imagined(laid.aircraft.copy(), laid.roll, laid.step, laid.law, laid.step_s,
                           self.loiter.map_size)
@@ -129,15 +130,13 @@ class PlanGuard:
         return Verdict(0, _REFUSED)
 
     def _settles(self, point: _Imagined) -> bool:
-        """Whether the loiter from ``point`` stays on the map and ends on a circle that fits."""
+        """Whether the loiter from ``point`` stays on the map and, within ``tail_steps``, turns
+        on a circle that fits."""
         tail = point.copy()
         for _ in range(self.tail_steps):
             if not tail.fly(None):
                 return False
-        a, loiter = tail.aircraft, self.loiter
-        sign = 1.0 if tail.roll >= 0 else -1.0
-        return abs(tail.roll) == loiter.loiter_roll and loiter.circle_fits(
-            *loiter.centre(a.x, a.y, a.psi, sign))
+        return self.loiter.settled(tail.aircraft.x, tail.aircraft.y, tail.aircraft.psi)
 
     def keeps_on_map(self, roll: float, aircraft: Aircraft, step_s: float) -> bool:
         """Whether flying ``roll`` for one step keeps the aircraft on the map."""
