@@ -78,13 +78,6 @@ class Plan:
     def end(self) -> float:
         return self.start + self.dt * len(self.rolls)
 
-    def until(self, gps_time: float) -> Plan | None:
-        """This plan's rolls that start before ``gps_time`` (None: none do)."""
-        if gps_time >= self.end:
-            return self
-        keep = math.ceil((gps_time - self.start) / self.dt - 1e-9)
-        return None if keep <= 0 else Plan(self.start, self.dt, self.rolls[:keep], self.round_id)
-
     def index_at(self, gps_time: float) -> int | None:
         """The index of the roll flying at ``gps_time`` (None: before or after the plan)."""
         if not self.start <= gps_time < self.end:
