@@ -253,3 +253,39 @@ def test_a_plan_with_a_non_finite_time_or_roll_is_ignored() -> None:
     assert flight.plans_received == 0
     clock.advance(2.0)
     assert all(s.roll != 0.1 for s in flight.trajectory)
+
+
+def test_the_backstop_replaces_a_roll_the_guard_did_not_check_and_counts_it() -> None:
+    """A plan accepted before the guard was on (so never checked) heads off the map: the
+    backstop flies the loiter's roll instead in the step that would step off, and counts it
+    (one step ahead is too late to turn from a straight run at the edge: hence the check of
+    the plan before it flies)."""
+    clock = ManualClock(T0)
+    flight = SimFlight(clock, (95.0, 25.0, 0.0), map_size=SHAPE, dt=DT)
+    loiter = SafeLoiter(SHAPE, dt=DT)
+    flight.fallback = loiter
+    flight.apply_plan(Plan(unix_to_gps(T0), DT, (0.0,) * 60, 1))  # straight east: off the map
+    flight.guard = PlanGuard(loiter, stale_after_s=2.0)
+    clock.advance(2.2)  # at x = 99.4: the next straight step would end in cell 100
+    flight.advance()
+    assert flight.guard.counts.in_flight == 0
+    clock.advance(DT)
+    flight.advance()
+    assert flight.guard.counts.in_flight == 1 and flight.trajectory[-1].roll != 0.0
+
+
+def test_a_plan_is_laid_from_the_first_step_at_or_after_its_start_whatever_the_clock_rate(
+) -> None:
+    for rate in (0.995, 1.0, 1.005):
+        clock = ManualClock(T0)
+        flight = SimFlight(clock, (50.0, 25.0, 0.0), map_size=SHAPE, dt=DT,
+                           gps_time=lambda t, r=rate: unix_to_gps(T0) + r * (t - T0))
+        start = unix_to_gps(T0) + 200.1  # ~1000 steps on, ~5 steps off by the rate
+        flight.apply_plan(Plan(start, DT, (0.3,) * 5, 1))
+        clock.advance(210.0)
+        flight.advance()
+        gps = [unix_to_gps(T0) + rate * (s.time - DT - T0) for s in flight.trajectory]
+        flown = [k for k, s in enumerate(flight.trajectory) if s.roll == 0.3]
+        # Each step flies the roll planned at the GPS time it begins: 4 to 5 steps of 0.3.
+        assert flown == [k for k, g in enumerate(gps) if start <= g < start + 5 * DT], rate
+        assert gps[flown[0] - 1] < start

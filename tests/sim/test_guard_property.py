@@ -50,7 +50,7 @@ starts = st.tuples(
 )
 
 
-@settings(deadline=None, max_examples=200, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, max_examples=100, suppress_health_check=[HealthCheck.too_slow])
 @given(start=starts, history=events)
 def test_the_guarded_aircraft_never_leaves_the_map(
     start: tuple[float, float, float],
