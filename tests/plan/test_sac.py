@@ -202,3 +202,21 @@ def test_select_checkpoint_ships_the_validated_best(trained: Path, tmp_path: Pat
     best = min(rows, key=lambda r: (r["crash_rate"], -r["reward_mean"]))
     assert point.step == best["step"]
     assert json.loads((run / "policy.json").read_text())["selected_from"] == best["checkpoint"]
+
+
+def test_an_exported_policy_validates_on_the_selection_episodes(
+    trained: Path, tmp_path: Path
+) -> None:
+    """The shipped-policy comparison flies the same episodes as checkpoint selection."""
+    import shutil
+
+    from uavmesh.plan.sac.train import SELECTION_FILE, select_checkpoint, validate_policy_dir
+
+    run = tmp_path / "against"
+    shutil.copytree(trained, run)
+    point = select_checkpoint(tiny_config(run), episodes=2)
+    exported = validate_policy_dir(tiny_config(run), run, episodes=2)
+    assert exported.reward_mean == pytest.approx(point.reward_mean, rel=1e-3)
+    assert exported.crash_rate == point.crash_rate
+    rows = [json.loads(x) for x in (run / SELECTION_FILE).read_text().splitlines()]
+    assert rows[-1]["checkpoint"] == str(run)

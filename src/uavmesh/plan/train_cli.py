@@ -71,6 +71,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="Adam learning rate (default: the thesis's 5e-5); with --resume it "
         "changes the rate from the checkpoint on",
     )
+    parser.add_argument("--teacher-episodes", type=int, default=0, metavar="N",
+                        help="put N episodes of the lookahead planner into the replay buffer "
+                        "before SAC learns (default: 0)")
+    parser.add_argument("--bc-epochs", type=int, default=0,
+                        help="behaviour-cloning epochs of the actor on the teacher's episodes "
+                        "(default: 0)")
+    parser.add_argument("--critic-warmup-steps", type=int, default=0, metavar="K",
+                        help="critic-only updates on the teacher's episodes after cloning "
+                        "(default: 0)")
     parser.add_argument(
         "--select",
         type=int,
@@ -87,6 +96,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="K",
         help="with --select: how many of the newest checkpoints compete (default 10)",
     )
+    parser.add_argument(
+        "--select-against",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="with --select: also fly the exported policy in DIR (e.g. the shipped one) on the "
+        "same validation episodes and print both",
+    )
     parser.set_defaults(handler=run_train)
 
 
@@ -94,7 +111,7 @@ def run_train(args: argparse.Namespace) -> int:
     try:
         from uavmesh.plan.sac import TrainConfig, train
         from uavmesh.plan.sac.config import TrainConfigError
-        from uavmesh.plan.sac.train import select_checkpoint
+        from uavmesh.plan.sac.train import select_checkpoint, validate_policy_dir
     except ImportError as exc:
         print(
             f"uavmesh train: needs the train extra (pip install -e '.[train]'): {exc}",
@@ -120,11 +137,18 @@ def run_train(args: argparse.Namespace) -> int:
                 learning_starts=args.learning_starts,
                 buffer_size=args.buffer_size,
                 threads=args.threads,
+                teacher_episodes=args.teacher_episodes,
+                bc_epochs=args.bc_epochs,
+                critic_warmup_steps=args.critic_warmup_steps,
                 **({"learning_rate": args.learning_rate} if args.learning_rate else {}),
             )
         if args.select:
             point = select_checkpoint(config, args.select, last=args.select_last)
-            print(json.dumps({"out": str(config.out), "selected": point.__dict__}))
+            report: dict[str, object] = {"out": str(config.out), "selected": point.__dict__}
+            if args.select_against is not None:
+                other = validate_policy_dir(config, args.select_against, args.select)
+                report["against"] = {"dir": str(args.select_against), **other.__dict__}
+            print(json.dumps(report))
             return 0
         result = train(config, resume=args.resume)
     except TrainConfigError as exc:

@@ -7,6 +7,16 @@ files through :class:`uavmesh.plan.onnx_policy.OnnxPolicy`.
 from uavmesh.plan.sac.config import TrainConfig
 from uavmesh.plan.sac.export import export_onnx
 from uavmesh.plan.sac.extractor import WindowCnn
+from uavmesh.plan.sac.teacher import DemoStats, behaviour_clone, collect_demonstrations
 from uavmesh.plan.sac.train import TrainResult, train
 
-__all__ = ["TrainConfig", "TrainResult", "WindowCnn", "export_onnx", "train"]
+__all__ = [
+    "DemoStats",
+    "TrainConfig",
+    "TrainResult",
+    "WindowCnn",
+    "behaviour_clone",
+    "collect_demonstrations",
+    "export_onnx",
+    "train",
+]

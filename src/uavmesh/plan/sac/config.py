@@ -48,6 +48,16 @@ class TrainConfig:
     eval_episodes: int = 10
     eval_seed: int = 1_000_000
     threads: int = 1
+    teacher_episodes: int = 0
+    """Episodes of the ``lookahead`` planner put into the replay buffer before SAC learns
+    (``plan/sac/teacher.py``); 0: none. They must fit in ``buffer_size``."""
+    bc_epochs: int = 0
+    """Behaviour-cloning epochs of the actor on the teacher's episodes before SAC learns."""
+    bc_learning_rate: float = 1e-3
+    bc_log_prob_weight: float = 0.01
+    """Weight of the teacher action's negative log-probability beside the action MSE."""
+    critic_warmup_steps: int = 0
+    """Critic-only SAC updates on the teacher's episodes (actor frozen) after cloning."""
 
     def __post_init__(self) -> None:
         positive = (
@@ -68,6 +78,14 @@ class TrainConfig:
             raise TrainConfigError("gamma must be in (0, 1) and tau in (0, 1]")
         if self.learning_rate <= 0 or self.ent_coef < 0 or self.learning_starts < 0:
             raise TrainConfigError("learning_rate > 0, ent_coef >= 0, learning_starts >= 0")
+        teaching = ("teacher_episodes", "bc_epochs", "critic_warmup_steps")
+        for name in teaching:
+            if getattr(self, name) < 0:
+                raise TrainConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if (self.bc_epochs or self.critic_warmup_steps) and not self.teacher_episodes:
+            raise TrainConfigError("bc_epochs and critic_warmup_steps need teacher_episodes > 0")
+        if self.bc_learning_rate <= 0 or self.bc_log_prob_weight < 0:
+            raise TrainConfigError("bc_learning_rate > 0 and bc_log_prob_weight >= 0")
         if not self.net_arch or min(self.net_arch) < 1:
             raise TrainConfigError("net_arch needs at least one layer of positive width")
 

@@ -18,9 +18,17 @@ from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from tqdm import tqdm
 
 import uavmesh.plan  # noqa: F401  (registers uavmesh/Exploration-v0)
+from uavmesh.plan.onnx_policy import OnnxPolicy
 from uavmesh.plan.sac.config import TrainConfig, TrainConfigError
 from uavmesh.plan.sac.export import export_onnx
 from uavmesh.plan.sac.extractor import WindowCnn
+from uavmesh.plan.sac.teacher import (
+    DemoStats,
+    behaviour_clone,
+    collect_demonstrations,
+    save_stats,
+    warm_up_critic,
+)
 
 log = logging.getLogger(__name__)
 
@@ -54,11 +62,22 @@ class TrainResult:
 
 
 def make_env(config: TrainConfig) -> gym.Env[Any, Any]:
-    return gym.make(ENV_ID, preset=config.preset, window=config.window)
+    # Training never reads the map's exact entropy (a third of a step's time with decay).
+    return gym.make(ENV_ID, preset=config.preset, window=config.window, info_entropy=False)
+
+
+class OnnxPredictor:
+    """An exported policy directory (a shipped one) behind SB3's ``predict``."""
+
+    def __init__(self, directory: Path) -> None:
+        self.policy = OnnxPolicy(directory)
+
+    def predict(self, observation: Any, deterministic: bool = True) -> tuple[Any, Any]:
+        return self.policy.actions(observation).reshape(1).astype(np.float32), None
 
 
 def evaluate_model(
-    model: SAC, env: gym.Env[Any, Any], seeds: list[int]
+    model: SAC | OnnxPredictor, env: gym.Env[Any, Any], seeds: list[int]
 ) -> tuple[list[float], list[bool]]:
     """Total reward and crash flag of one deterministic episode per seed."""
     rewards, crashes = [], []
@@ -192,6 +211,33 @@ def _change_learning_rate(model: SAC, config: TrainConfig) -> None:
     log.info("learning rate %s -> %s from step %d", old, config.learning_rate, model.num_timesteps)
 
 
+def _teach(model: SAC, config: TrainConfig) -> DemoStats:
+    """Teacher demonstrations into the buffer, then the optional BC and critic warm-ups."""
+    env = make_env(config)
+    n_steps = env.unwrapped.sim.preset.n_steps  # type: ignore[attr-defined]
+    if config.teacher_episodes * n_steps > config.buffer_size:
+        raise TrainConfigError(
+            f"{config.teacher_episodes} teacher episodes ({config.teacher_episodes * n_steps} "
+            f"transitions at most) do not fit in buffer_size {config.buffer_size}"
+        )
+    stats = collect_demonstrations(model, env, config.teacher_episodes, seed=config.seed)
+    save_stats(stats, config.out)
+    if config.bc_epochs:
+        behaviour_clone(
+            model,
+            stats.transitions,
+            config.bc_epochs,
+            config.bc_learning_rate,
+            config.bc_log_prob_weight,
+            config.batch_size,
+            seed=config.seed,
+            out=config.out,
+        )
+    if config.critic_warmup_steps:
+        warm_up_critic(model, config.critic_warmup_steps)
+    return stats
+
+
 def latest_checkpoint(out: Path) -> Path | None:
     found = sorted((out / CHECKPOINTS).glob("step_*.zip"))
     return found[-1] if found else None
@@ -223,6 +269,12 @@ def train(config: TrainConfig, resume: bool = False) -> TrainResult:
         model = _new_model(config, env)
     callback = _EvalCheckpoint(config, started)
     callback.best = _best_so_far(config.out)
+    if checkpoint is None and config.teacher_episodes:
+        # On --resume the buffer (and with it the demonstrations) is gone: not collected again.
+        _teach(model, config)
+        callback.init_callback(model)
+        callback.num_timesteps = 0
+        callback.evaluate()  # step 0: the warm-started policy before SAC fine-tuning
     remaining = config.steps - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=callback, reset_num_timesteps=checkpoint is None)
@@ -295,6 +347,20 @@ def select_checkpoint(config: TrainConfig, episodes: int, last: int = 10) -> Eva
     }
     export_onnx(model, config.out, meta)
     plot_training(config.out)
+    return point
+
+
+def validate_policy_dir(config: TrainConfig, directory: Path, episodes: int) -> EvalPoint:
+    """An exported policy (e.g. the shipped one) on the episodes :func:`select_checkpoint`
+    uses, so a new run is shipped only if it beats the old one on the same episodes."""
+    env = make_env(config)
+    seeds = [SELECTION_SEED + i for i in range(episodes)]
+    rewards, crashes = evaluate_model(OnnxPredictor(directory), env, seeds)
+    point = EvalPoint(
+        -1, 0.0, float(np.mean(rewards)), float(np.std(rewards)), float(np.mean(crashes)), episodes
+    )
+    with (config.out / SELECTION_FILE).open("a") as fh:
+        fh.write(json.dumps({**point.__dict__, "checkpoint": str(directory)}) + "\n")
     return point
 
 
