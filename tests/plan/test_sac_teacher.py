@@ -27,6 +27,7 @@ from uavmesh.plan.sac.teacher import (
     collect_demonstrations,
     demo_batch,
     imitation_loss,
+    student_rollouts,
     warm_up_critic,
 )
 from uavmesh.plan.sac.train import _new_model
@@ -125,7 +126,7 @@ def test_behaviour_cloning_lowers_the_imitation_loss(
     model, stats = taught
     obs, actions = demo_batch(model, stats.transitions)
     before = imitation_loss(model, obs, actions)
-    history = behaviour_clone(model, stats.transitions, 15, 1e-3, 0.01, 32, out=tmp_path)
+    history = behaviour_clone(model, obs, actions, 15, 1e-3, 0.01, 32, out=tmp_path)
     assert history[-1] < 0.5 * before
     assert history[-1] == pytest.approx(imitation_loss(model, obs, actions))
     lines = (tmp_path / "bc.jsonl").read_text().splitlines()
@@ -144,14 +145,42 @@ def test_critic_warm_up_trains_the_critic_only(taught: tuple[SAC, DemoStats]) ->
     assert all(p.requires_grad for p in model.actor.parameters())
 
 
+def test_student_rollouts_are_labelled_by_the_teacher(taught: tuple[SAC, DemoStats]) -> None:
+    """DAgger: states the actor visits, with the roll the teacher would fly from each."""
+    model, _stats = taught
+    buffer = model.replay_buffer
+    assert buffer is not None
+    before = buffer.pos
+    states, labels, student = student_rollouts(model, short_env(), 1, seed=5, progress=False)
+    n = student.transitions
+    assert labels.shape == (n, 1) and states["image"].shape == (n, 3, 46, 46)
+    assert buffer.pos == before + n  # the student's own transitions
+    flown = buffer.actions[before : before + n, 0, 0]
+    # the buffer holds the actor's actions; the labels are the teacher's: not the same
+    assert not np.allclose(flown, labels[:, 0].numpy(), atol=1e-3)
+    env = short_env()
+    env.reset(seed=TEACHER_SEED + 10_000 * 5 + 5_000)
+    sim = env.unwrapped.sim  # type: ignore[attr-defined]
+    ctx = PolicyContext(sim, 0, np.random.default_rng(TEACHER_SEED + 10_000 * 5 + 5_000))
+    teacher = LookaheadPolicy()
+    teacher.reset(ctx)
+    assert labels[0, 0] == pytest.approx(teacher.act(None, ctx))  # first state: a fresh plan
+
+
 def test_teacher_run_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    config = tiny_config(out, teacher_episodes=1, bc_epochs=2, critic_warmup_steps=5)
+    config = tiny_config(
+        out, teacher_episodes=1, bc_epochs=2, critic_warmup_steps=5, dagger_rounds=1,
+        dagger_episodes=1, dagger_epochs=1,
+    )
     result = train(config)
     assert result.steps == 200
     teacher = json.loads((out / "teacher.json").read_text())
     assert teacher["episodes"] == 1 and teacher["transitions"] == 500
-    assert len((out / "bc.jsonl").read_text().splitlines()) == 2
+    rows = [json.loads(x) for x in (out / "bc.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2, 1]
+    dagger = json.loads((out / "dagger.jsonl").read_text())
+    assert rows[-1]["samples"] == 500 + dagger["transitions"]  # demonstrations + DAgger labels
     steps = [json.loads(x)["step"] for x in (out / "eval.jsonl").read_text().splitlines()]
     assert steps == [0, 100, 200]  # step 0: the warm-started actor before fine-tuning
     assert (out / "checkpoints" / "step_000000000.zip").is_file()

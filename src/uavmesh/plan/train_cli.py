@@ -77,6 +77,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument("--bc-epochs", type=int, default=0,
                         help="behaviour-cloning epochs of the actor on the teacher's episodes "
                         "(default: 0)")
+    parser.add_argument("--dagger-rounds", type=int, default=0, metavar="R",
+                        help="after cloning: R rounds of DAgger, the actor flies and the "
+                        "teacher labels the states it visits (default: 0)")
+    parser.add_argument("--dagger-episodes", type=int, default=4,
+                        help="episodes per DAgger round (default: 4)")
     parser.add_argument("--critic-warmup-steps", type=int, default=0, metavar="K",
                         help="critic-only updates on the teacher's episodes after cloning "
                         "(default: 0)")
@@ -140,6 +145,8 @@ def run_train(args: argparse.Namespace) -> int:
                 teacher_episodes=args.teacher_episodes,
                 bc_epochs=args.bc_epochs,
                 critic_warmup_steps=args.critic_warmup_steps,
+                dagger_rounds=args.dagger_rounds,
+                dagger_episodes=args.dagger_episodes,
                 **({"learning_rate": args.learning_rate} if args.learning_rate else {}),
             )
         if args.select:

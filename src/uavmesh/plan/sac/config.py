@@ -56,6 +56,11 @@ class TrainConfig:
     bc_learning_rate: float = 1e-3
     bc_log_prob_weight: float = 0.01
     """Weight of the teacher action's negative log-probability beside the action MSE."""
+    dagger_rounds: int = 0
+    """After cloning: rounds of DAgger (the actor flies ``dagger_episodes``, the teacher
+    labels every state it visits, the actor is cloned ``dagger_epochs`` on all labels)."""
+    dagger_episodes: int = 4
+    dagger_epochs: int = 4
     critic_warmup_steps: int = 0
     """Critic-only SAC updates on the teacher's episodes (actor frozen) after cloning."""
 
@@ -78,12 +83,18 @@ class TrainConfig:
             raise TrainConfigError("gamma must be in (0, 1) and tau in (0, 1]")
         if self.learning_rate <= 0 or self.ent_coef < 0 or self.learning_starts < 0:
             raise TrainConfigError("learning_rate > 0, ent_coef >= 0, learning_starts >= 0")
-        teaching = ("teacher_episodes", "bc_epochs", "critic_warmup_steps")
+        teaching = ("teacher_episodes", "bc_epochs", "critic_warmup_steps", "dagger_rounds")
         for name in teaching:
             if getattr(self, name) < 0:
                 raise TrainConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if (self.bc_epochs or self.critic_warmup_steps) and not self.teacher_episodes:
-            raise TrainConfigError("bc_epochs and critic_warmup_steps need teacher_episodes > 0")
+        if self.dagger_episodes < 1 or self.dagger_epochs < 1:
+            raise TrainConfigError("dagger_episodes and dagger_epochs must be >= 1")
+        if (self.bc_epochs or self.critic_warmup_steps or self.dagger_rounds) and not (
+            self.teacher_episodes
+        ):
+            raise TrainConfigError(
+                "bc_epochs, dagger_rounds and critic_warmup_steps need teacher_episodes > 0"
+            )
         if self.bc_learning_rate <= 0 or self.bc_log_prob_weight < 0:
             raise TrainConfigError("bc_learning_rate > 0 and bc_log_prob_weight >= 0")
         if not self.net_arch or min(self.net_arch) < 1:

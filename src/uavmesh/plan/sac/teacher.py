@@ -34,7 +34,9 @@ __all__ = [
     "collect_demonstrations",
     "demo_batch",
     "imitation_loss",
+    "join",
     "save_stats",
+    "student_rollouts",
     "warm_up_critic",
 ]
 
@@ -148,7 +150,8 @@ def imitation_loss(model: SAC, obs: dict[str, torch.Tensor], actions: torch.Tens
 
 def behaviour_clone(
     model: SAC,
-    count: int,
+    obs: dict[str, torch.Tensor],
+    actions: torch.Tensor,
     epochs: int,
     learning_rate: float,
     log_prob_weight: float,
@@ -156,15 +159,15 @@ def behaviour_clone(
     seed: int = 0,
     out: Path | None = None,
 ) -> list[float]:
-    """Supervised warm start of the actor on the first ``count`` buffer entries.
+    """Supervised warm start of the actor on states ``obs`` and teacher rolls ``actions``.
 
     Loss: MSE of tanh(mean) to the teacher's roll (what deterministic evaluation flies) plus
     ``log_prob_weight`` x the teacher action's negative log-probability (so the spread
     shrinks too and SAC's first stochastic rollouts look like the teacher). Its own Adam:
     SAC's rate (5e-5) is too slow for a few epochs. Returns the MSE after each epoch
-    (also written to ``out/bc.jsonl``).
+    (also appended to ``out/bc.jsonl``).
     """
-    obs, actions = demo_batch(model, count)
+    count = int(actions.shape[0])
     optimizer = torch.optim.Adam(model.actor.parameters(), lr=learning_rate)
     generator = torch.Generator().manual_seed(seed)
     model.actor.set_training_mode(True)
@@ -181,10 +184,79 @@ def behaviour_clone(
         history.append(imitation_loss(model, obs, actions))
         if out is not None:
             with (out / BC_FILE).open("a") as fh:
-                fh.write(json.dumps({"epoch": epoch + 1, "imitation_mse": history[-1]}) + "\n")
+                row = {"epoch": epoch + 1, "samples": count, "imitation_mse": history[-1]}
+                fh.write(json.dumps(row) + "\n")
         log.info("behaviour cloning epoch %d: imitation MSE %.4f", epoch + 1, history[-1])
     model.actor.set_training_mode(False)
     return history
+
+
+def student_rollouts(
+    model: SAC,
+    env: gym.Env[Any, Any],
+    episodes: int,
+    seed: int,
+    teacher: LookaheadConfig | None = None,
+    progress: bool = True,
+) -> tuple[dict[str, torch.Tensor], torch.Tensor, DemoStats]:
+    """DAgger: the actor flies, the teacher labels every state it visits.
+
+    Cloning alone crashed in half the episodes: the teacher never shows the states near the
+    edge that the student's small errors lead to. Here the teacher replans from each visited
+    state (its previous plan is only a warm start) and its first roll is the label. The
+    student's own transitions (its actions, not the labels) also go into the replay buffer.
+    Returns the states, the labels and the student's score.
+    """
+    sim = env.unwrapped.sim  # type: ignore[attr-defined]
+    images, vectors, labels = [], [], []
+    totals, crashes = [], []
+    bar = tqdm(total=episodes * sim.preset.n_steps, unit="step", desc="DAgger",
+               dynamic_ncols=True, disable=not progress)
+    for episode in range(episodes):
+        episode_seed = TEACHER_SEED + 10_000 * seed + 5_000 + episode
+        obs, _info = env.reset(seed=episode_seed)
+        policy = LookaheadPolicy(teacher)
+        ctx = PolicyContext(sim, 0, np.random.default_rng(episode_seed))
+        policy.reset(ctx)
+        total, done, crashed = 0.0, False, False
+        while not done:
+            policy.replan(sim, 0, sim.belief, ctx)
+            images.append(obs["image"])
+            vectors.append(obs["vector"])
+            labels.append(policy.current_action(sim))
+            action, _ = model.predict(obs, deterministic=True)
+            action = np.asarray(action, dtype=np.float32).reshape(1)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            done = bool(terminated or truncated)
+            model.replay_buffer.add(  # type: ignore[union-attr]
+                _batched(obs),  # type: ignore[arg-type]
+                _batched(next_obs),  # type: ignore[arg-type]
+                action[None],
+                np.array([reward], dtype=np.float32),
+                np.array([done]),
+                [{"TimeLimit.truncated": bool(truncated and not terminated)}],
+            )
+            obs = next_obs
+            total += float(reward)
+            crashed = crashed or bool(info.get("crashed", False))
+            bar.update(1)
+        totals.append(total)
+        crashes.append(crashed)
+        bar.set_postfix(reward=f"{np.mean(totals):.1f}", crash=f"{np.mean(crashes):.0%}")
+    bar.close()
+    states = {
+        "image": torch.as_tensor(np.stack(images)),
+        "vector": torch.as_tensor(np.stack(vectors)),
+    }
+    stats = DemoStats(episodes, len(labels), float(np.mean(totals)), float(np.mean(crashes)))
+    return states, torch.as_tensor(np.array(labels, dtype=np.float32)).reshape(-1, 1), stats
+
+
+def join(
+    a: tuple[dict[str, torch.Tensor], torch.Tensor], b: tuple[dict[str, torch.Tensor], torch.Tensor]
+) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+    """Two (states, labels) data sets as one."""
+    return {k: torch.cat([a[0][k], b[0][k]]) for k in a[0]}, torch.cat([a[1], b[1]])
 
 
 def warm_up_critic(model: SAC, gradient_steps: int) -> None:

@@ -26,7 +26,10 @@ from uavmesh.plan.sac.teacher import (
     DemoStats,
     behaviour_clone,
     collect_demonstrations,
+    demo_batch,
+    join,
     save_stats,
+    student_rollouts,
     warm_up_critic,
 )
 
@@ -36,6 +39,7 @@ ENV_ID = "uavmesh/Exploration-v0"
 EVAL_FILE = "eval.jsonl"
 CHECKPOINTS = "checkpoints"
 BEST_MODEL = "best.zip"
+DAGGER_FILE = "dagger.jsonl"
 
 
 @dataclass(frozen=True)
@@ -211,28 +215,49 @@ def _change_learning_rate(model: SAC, config: TrainConfig) -> None:
     log.info("learning rate %s -> %s from step %d", old, config.learning_rate, model.num_timesteps)
 
 
+def _clone(
+    model: SAC,
+    data: tuple[dict[str, torch.Tensor], torch.Tensor],
+    epochs: int,
+    seed: int,
+    config: TrainConfig,
+) -> None:
+    behaviour_clone(
+        model,
+        data[0],
+        data[1],
+        epochs,
+        config.bc_learning_rate,
+        config.bc_log_prob_weight,
+        config.batch_size,
+        seed=seed,
+        out=config.out,
+    )
+
+
 def _teach(model: SAC, config: TrainConfig) -> DemoStats:
-    """Teacher demonstrations into the buffer, then the optional BC and critic warm-ups."""
+    """Teacher demonstrations into the buffer, then cloning, DAgger and the critic warm-up."""
     env = make_env(config)
     n_steps = env.unwrapped.sim.preset.n_steps  # type: ignore[attr-defined]
-    if config.teacher_episodes * n_steps > config.buffer_size:
+    episodes = config.teacher_episodes + config.dagger_rounds * config.dagger_episodes
+    if episodes * n_steps > config.buffer_size:
         raise TrainConfigError(
-            f"{config.teacher_episodes} teacher episodes ({config.teacher_episodes * n_steps} "
-            f"transitions at most) do not fit in buffer_size {config.buffer_size}"
+            f"{episodes} teacher and DAgger episodes ({episodes * n_steps} transitions at "
+            f"most) do not fit in buffer_size {config.buffer_size}"
         )
     stats = collect_demonstrations(model, env, config.teacher_episodes, seed=config.seed)
     save_stats(stats, config.out)
+    data = demo_batch(model, stats.transitions)
     if config.bc_epochs:
-        behaviour_clone(
-            model,
-            stats.transitions,
-            config.bc_epochs,
-            config.bc_learning_rate,
-            config.bc_log_prob_weight,
-            config.batch_size,
-            seed=config.seed,
-            out=config.out,
+        _clone(model, data, config.bc_epochs, config.seed, config)
+    for round_ in range(1, config.dagger_rounds + 1):
+        states, labels, student = student_rollouts(
+            model, env, config.dagger_episodes, seed=100 * config.seed + round_
         )
+        with (config.out / DAGGER_FILE).open("a") as fh:
+            fh.write(json.dumps({"round": round_, **student.__dict__}) + "\n")
+        data = join(data, (states, labels))
+        _clone(model, data, config.dagger_epochs, round_, config)
     if config.critic_warmup_steps:
         warm_up_critic(model, config.critic_warmup_steps)
     return stats
