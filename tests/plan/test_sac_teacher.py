@@ -184,7 +184,7 @@ def test_teacher_run_end_to_end(tmp_path: Path) -> None:
     steps = [json.loads(x)["step"] for x in (out / "eval.jsonl").read_text().splitlines()]
     assert steps == [0, 100, 200]  # step 0: the warm-started actor before fine-tuning
     assert (out / "checkpoints" / "step_000000000.zip").is_file()
-    for name in ("actor.onnx", "critic.onnx", "policy.json", "best.zip"):
+    for name in ("actor.onnx", "critic.onnx", "policy.json", "best.zip", "teaching.png"):
         assert (out / name).is_file(), name
     assert TrainConfig.from_json(json.loads((out / "config.json").read_text())) == config
 

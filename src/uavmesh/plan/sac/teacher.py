@@ -35,6 +35,7 @@ __all__ = [
     "demo_batch",
     "imitation_loss",
     "join",
+    "plot_teaching",
     "save_stats",
     "student_rollouts",
     "warm_up_critic",
@@ -279,6 +280,44 @@ def warm_up_critic(model: SAC, gradient_steps: int) -> None:
                 bar.update(chunk)
     finally:
         model.actor.requires_grad_(True)
+
+
+def plot_teaching(out: Path, dagger_file: str = "dagger.jsonl") -> Path | None:
+    """``teaching.png``: imitation MSE per cloning epoch, and the DAgger student's reward and
+    crash rate per round (from ``bc.jsonl`` and ``dagger.jsonl``)."""
+    bc_path = out / BC_FILE
+    if not bc_path.exists():
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [json.loads(x) for x in bc_path.read_text().splitlines() if x.strip()]
+    dagger_path = out / dagger_file
+    rounds = (
+        [json.loads(x) for x in dagger_path.read_text().splitlines() if x.strip()]
+        if dagger_path.exists()
+        else []
+    )
+    fig, (ax_bc, ax_dg) = plt.subplots(2, 1, figsize=(7, 6))
+    ax_bc.plot(range(1, len(epochs) + 1), [e["imitation_mse"] for e in epochs], color="tab:blue")
+    ax_bc.set_xlabel("cloning epoch (demonstrations, then DAgger rounds)")
+    ax_bc.set_ylabel("imitation MSE")
+    if rounds:
+        index = [r["round"] for r in rounds]
+        ax_dg.plot(index, [r["reward_mean"] for r in rounds], "o-", color="tab:green")
+        ax_dg.set_ylabel("student reward (DAgger episodes)")
+        ax_crash = ax_dg.twinx()
+        ax_crash.plot(index, [100 * r["crash_rate"] for r in rounds], "s--", color="tab:red")
+        ax_crash.set_ylabel("student crash rate (%)")
+        ax_dg.set_xlabel("DAgger round (flown by the actor cloned so far)")
+    fig.suptitle(f"lookahead as teacher — {out.name}")
+    fig.tight_layout()
+    path = out / "teaching.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def save_stats(stats: DemoStats, out: Path) -> None:

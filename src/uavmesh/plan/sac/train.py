@@ -28,6 +28,7 @@ from uavmesh.plan.sac.teacher import (
     collect_demonstrations,
     demo_batch,
     join,
+    plot_teaching,
     save_stats,
     student_rollouts,
     warm_up_critic,
@@ -258,6 +259,7 @@ def _teach(model: SAC, config: TrainConfig) -> DemoStats:
             fh.write(json.dumps({"round": round_, **student.__dict__}) + "\n")
         data = join(data, (states, labels))
         _clone(model, data, config.dagger_epochs, round_, config)
+    plot_teaching(config.out, DAGGER_FILE)
     if config.critic_warmup_steps:
         warm_up_critic(model, config.critic_warmup_steps)
     return stats
