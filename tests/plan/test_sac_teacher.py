@@ -196,3 +196,19 @@ def test_teacher_options_are_validated(tmp_path: Path) -> None:
         tiny_config(tmp_path, teacher_episodes=-1)
     with pytest.raises(TrainConfigError, match="do not fit"):
         train(tiny_config(tmp_path / "big", teacher_episodes=3))
+
+
+def test_cli_passes_the_teacher_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from uavmesh.cli import main
+
+    code = main(["train", "--preset", "thesis-2022", "--bc-epochs", "2", "--out", str(tmp_path)])
+    assert code == 2
+    assert "need teacher_episodes" in capsys.readouterr().err
+
+
+def test_select_against_sac_is_the_shipped_policy() -> None:
+    from uavmesh.plan.shipped import shipped_policy_dir
+    from uavmesh.plan.train_cli import _policy_dir
+
+    assert _policy_dir("sac", "thesis-2022", True) == shipped_policy_dir("thesis-2022", True)
+    assert _policy_dir("runs/x", "thesis-2022", True) == Path("runs/x")

@@ -103,13 +103,21 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     parser.add_argument(
         "--select-against",
-        type=Path,
         default=None,
-        metavar="DIR",
-        help="with --select: also fly the exported policy in DIR (e.g. the shipped one) on the "
-        "same validation episodes and print both",
+        metavar="sac|DIR",
+        help="with --select: also fly an exported policy (sac: the shipped one of the run's "
+        "preset and view) on the same validation episodes and print both",
     )
     parser.set_defaults(handler=run_train)
+
+
+def _policy_dir(name: str, preset: str, window: bool) -> Path:
+    """``sac`` is the shipped policy of ``preset``; anything else a directory."""
+    if name == "sac":
+        from uavmesh.plan.shipped import shipped_policy_dir
+
+        return shipped_policy_dir(preset, window)
+    return Path(name)
 
 
 def run_train(args: argparse.Namespace) -> int:
@@ -153,8 +161,9 @@ def run_train(args: argparse.Namespace) -> int:
             point = select_checkpoint(config, args.select, last=args.select_last)
             report: dict[str, object] = {"out": str(config.out), "selected": point.__dict__}
             if args.select_against is not None:
-                other = validate_policy_dir(config, args.select_against, args.select)
-                report["against"] = {"dir": str(args.select_against), **other.__dict__}
+                against = _policy_dir(args.select_against, config.preset, config.window)
+                other = validate_policy_dir(config, against, args.select)
+                report["against"] = {"dir": str(against), **other.__dict__}
             print(json.dumps(report))
             return 0
         result = train(config, resume=args.resume)
