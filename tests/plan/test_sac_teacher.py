@@ -93,15 +93,17 @@ def test_demonstrations_fill_the_buffer_with_the_teachers_actions(
     buffer = model.replay_buffer
     assert buffer is not None
     steps = int(EPISODE_S / 0.2)
-    assert stats.transitions == EPISODES * steps == buffer.pos
+    n = stats.transitions
+    # the demonstrations come first (the DAgger test may add the actor's own after them)
+    assert n == EPISODES * steps and buffer.pos >= n
     assert stats.crash_rate == 0.0 and stats.reward_mean > 0
     assert buffer.observations["image"].shape[1:] == (1, 3, 46, 46)  # type: ignore[index]
     assert buffer.actions.shape[1:] == (1, 1)
     expected = teacher_actions(0) + teacher_actions(1)
-    np.testing.assert_allclose(buffer.actions[: buffer.pos, 0, 0], expected, atol=1e-6)
+    np.testing.assert_allclose(buffer.actions[:n, 0, 0], expected, atol=1e-6)
     assert len(set(np.round(expected, 3))) > 3  # the teacher steers, not one constant roll
     # episode ends: done and truncated by the time limit, nowhere else
-    ends = np.flatnonzero(buffer.dones[: buffer.pos, 0])
+    ends = np.flatnonzero(buffer.dones[:n, 0])
     assert ends.tolist() == [steps - 1, 2 * steps - 1]
     assert buffer.timeouts[ends, 0].all()
 
