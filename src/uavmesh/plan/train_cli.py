@@ -71,6 +71,20 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="Adam learning rate (default: the thesis's 5e-5); with --resume it "
         "changes the rate from the checkpoint on",
     )
+    parser.add_argument("--teacher-episodes", type=int, default=0, metavar="N",
+                        help="put N episodes of the lookahead planner into the replay buffer "
+                        "before SAC learns (default: 0)")
+    parser.add_argument("--bc-epochs", type=int, default=0,
+                        help="behaviour-cloning epochs of the actor on the teacher's episodes "
+                        "(default: 0)")
+    parser.add_argument("--dagger-rounds", type=int, default=0, metavar="R",
+                        help="after cloning: R rounds of DAgger, the actor flies and the "
+                        "teacher labels the states it visits (default: 0)")
+    parser.add_argument("--dagger-episodes", type=int, default=4,
+                        help="episodes per DAgger round (default: 4)")
+    parser.add_argument("--critic-warmup-steps", type=int, default=0, metavar="K",
+                        help="critic-only updates on the teacher's episodes after cloning "
+                        "(default: 0)")
     parser.add_argument(
         "--select",
         type=int,
@@ -87,14 +101,30 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="K",
         help="with --select: how many of the newest checkpoints compete (default 10)",
     )
+    parser.add_argument(
+        "--select-against",
+        default=None,
+        metavar="sac|DIR",
+        help="with --select: also fly an exported policy (sac: the shipped one of the run's "
+        "preset and view) on the same validation episodes and print both",
+    )
     parser.set_defaults(handler=run_train)
+
+
+def _policy_dir(name: str, preset: str, window: bool) -> Path:
+    """``sac`` is the shipped policy of ``preset``; anything else a directory."""
+    if name == "sac":
+        from uavmesh.plan.shipped import shipped_policy_dir
+
+        return shipped_policy_dir(preset, window)
+    return Path(name)
 
 
 def run_train(args: argparse.Namespace) -> int:
     try:
         from uavmesh.plan.sac import TrainConfig, train
         from uavmesh.plan.sac.config import TrainConfigError
-        from uavmesh.plan.sac.train import select_checkpoint
+        from uavmesh.plan.sac.train import select_checkpoint, validate_policy_dir
     except ImportError as exc:
         print(
             f"uavmesh train: needs the train extra (pip install -e '.[train]'): {exc}",
@@ -120,11 +150,21 @@ def run_train(args: argparse.Namespace) -> int:
                 learning_starts=args.learning_starts,
                 buffer_size=args.buffer_size,
                 threads=args.threads,
+                teacher_episodes=args.teacher_episodes,
+                bc_epochs=args.bc_epochs,
+                critic_warmup_steps=args.critic_warmup_steps,
+                dagger_rounds=args.dagger_rounds,
+                dagger_episodes=args.dagger_episodes,
                 **({"learning_rate": args.learning_rate} if args.learning_rate else {}),
             )
         if args.select:
             point = select_checkpoint(config, args.select, last=args.select_last)
-            print(json.dumps({"out": str(config.out), "selected": point.__dict__}))
+            report: dict[str, object] = {"out": str(config.out), "selected": point.__dict__}
+            if args.select_against is not None:
+                against = _policy_dir(args.select_against, config.preset, config.window)
+                other = validate_policy_dir(config, against, args.select)
+                report["against"] = {"dir": str(against), **other.__dict__}
+            print(json.dumps(report))
             return 0
         result = train(config, resume=args.resume)
     except TrainConfigError as exc:
