@@ -8,7 +8,13 @@ adding tests and only the mutants whose tests changed run again.
     python tools/mutation.py                  # every group, in order
     python tools/mutation.py codec link       # some groups
     python tools/mutation.py --results codec  # the survivors of a group
+    python tools/mutation.py --summary        # verdict counts of every group run so far
     python tools/mutation.py --list           # the groups
+    python tools/mutation.py --rerun belief NAME...  # rerun some mutants, keep the rest
+
+mutmut forgets every verdict of the functions an edited test file covers (and all of them
+when its config changes), so after adding tests ``--rerun`` runs only the named survivors and
+puts back the other verdicts it kept (adding tests cannot turn a kill into a survivor).
 
 Not part of CI (the full run takes over an hour on two cores). Survivors judged
 equivalent are recorded, with the reason, in tools/mutation-equivalent.md.
@@ -17,7 +23,9 @@ equivalent are recorded, with the reason, in tools/mutation-equivalent.md.
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
+import json
 import subprocess
 import sys
 import time
@@ -50,7 +58,16 @@ GROUPS: dict[str, Group] = {
     ),
     "belief": Group(("src/uavmesh/plan/belief.py",), ("tests/plan/test_belief.py",)),
     "sim": Group(
-        ("src/uavmesh/plan/sim.py",), ("tests/plan/test_sim.py", "tests/plan/test_env.py")
+        ("src/uavmesh/plan/sim.py",),
+        (
+            "tests/plan/test_sim.py",
+            "tests/plan/test_env.py",
+            "tests/plan/test_multi.py",
+            # The wrappers' API checkers (gymnasium, pettingzoo: 5-8 s each) test env.py and
+            # multi.py, not the dynamics; a surviving mutant would pay for them every time.
+            "--deselect=tests/plan/test_env.py::test_checkers_and_spaces",
+            "--deselect=tests/plan/test_multi.py::test_pettingzoo_api",
+        ),
     ),
     "link": Group(
         (
@@ -108,6 +125,44 @@ def configure_mutmut(name: str) -> None:
     )
 
 
+def meta_files(name: str) -> list[Path]:
+    """The per-module verdict files mutmut keeps for a group."""
+    return sorted((ROOT / "mutants" / name).rglob("*.py.meta"))
+
+
+def saved_verdicts(name: str) -> dict[Path, dict[str, int | None]]:
+    return {path: json.loads(path.read_text())["exit_code_by_key"] for path in meta_files(name)}
+
+
+def restore_verdicts(saved: dict[Path, dict[str, int | None]], rerun: set[str]) -> None:
+    """Put back the verdicts mutmut reset, except those of the mutants just rerun."""
+    for path, old in saved.items():
+        meta = json.loads(path.read_text())
+        verdicts = meta["exit_code_by_key"]
+        for key, code in old.items():
+            if key not in rerun and verdicts.get(key) is None:
+                verdicts[key] = code
+        path.write_text(json.dumps(meta, indent=4))
+
+
+def rerun_mutants(name: str, mutants: list[str], max_children: int) -> int:
+    saved = saved_verdicts(name)
+    code = run_group(name, ["run", "--max-children", str(max_children), *mutants])
+    restore_verdicts(saved, set(mutants))
+    return code
+
+
+def summary(name: str) -> str:
+    """Verdict counts of a group (mutmut's status names)."""
+    from mutmut.stats import status_by_exit_code
+
+    counts: collections.Counter[str] = collections.Counter()
+    for verdicts in saved_verdicts(name).values():
+        counts.update(status_by_exit_code[code] for code in verdicts.values())
+    total = sum(counts.values())
+    return f"{name}: {total} mutants, " + ", ".join(f"{n} {s}" for s, n in counts.most_common())
+
+
 def run_in_process(name: str, mutmut_args: list[str]) -> int:
     from mutmut.__main__ import cli
 
@@ -135,6 +190,10 @@ def main() -> int:
     parser.add_argument("groups", nargs="*", help="groups to run (default: all)")
     parser.add_argument("--results", action="store_true", help="list survivors, run nothing")
     parser.add_argument("--list", action="store_true", help="list the groups")
+    parser.add_argument("--summary", action="store_true", help="verdict counts, run nothing")
+    parser.add_argument(
+        "--rerun", metavar="GROUP", help="rerun the mutants named after it in GROUP only"
+    )
     parser.add_argument("--max-children", type=int, default=1, help="parallel mutants")
     parser.add_argument("--in-process", metavar="GROUP", help=argparse.SUPPRESS)
     argv = sys.argv[1:]
@@ -146,6 +205,14 @@ def main() -> int:
     if args.list:
         for name, group in GROUPS.items():
             print(f"{name}: {' '.join(group.modules)}  <-  {' '.join(group.tests)}")
+        return 0
+    if args.rerun:
+        if args.rerun not in GROUPS or not args.groups:
+            parser.error("--rerun takes a group (see --list) and the mutants to rerun")
+        return rerun_mutants(args.rerun, args.groups, args.max_children)
+    if args.summary:
+        for name in args.groups or GROUPS:
+            print(summary(name))
         return 0
     unknown = set(args.groups) - GROUPS.keys()
     if unknown:
