@@ -54,7 +54,29 @@ GROUPS: dict[str, Group] = {
     ),
     "codec": Group(
         ("src/uavmesh/codec/fieldtypes.py", "src/uavmesh/codec/layout.py"),
-        ("tests/codec",),
+        (
+            "tests/codec/test_fieldtypes.py",
+            "tests/codec/test_layout.py",
+            "tests/codec/test_cli.py",
+            "tests/codec/test_roundtrip.py::test_typestore_has_many_transmittable_types",
+            "tests/codec/test_roundtrip.py::test_roundtrip_truncated_imu",
+            # The round trip of all 134 types takes 85 s, paid by every survivor: these
+            # types hold every struct code (? B b h H i I q Q f d), with and without a header.
+            *(
+                f"tests/codec/test_roundtrip.py::test_roundtrip_every_type[{name}]"
+                for name in (
+                    "sensor_msgs/msg/NavSatFix",
+                    "sensor_msgs/msg/Imu",
+                    "environ_msgs/msg/Pth",
+                    "visualization_msgs/msg/Marker",
+                    "rcl_interfaces/msg/Parameter",
+                    "rcl_interfaces/msg/IntegerRange",
+                    "lifecycle_msgs/msg/TransitionEvent",
+                    "std_msgs/msg/Int16",
+                    "std_msgs/msg/Empty",
+                )
+            ),
+        ),
     ),
     "belief": Group(("src/uavmesh/plan/belief.py",), ("tests/plan/test_belief.py",)),
     "sim": Group(
@@ -101,6 +123,10 @@ GROUPS: dict[str, Group] = {
             "tests/ground/test_store.py",
             "tests/ground/store",
             "tests/ground/test_station.py",
+            # The same suite on PostgreSQL starts a server (initdb, ~10 s) in every mutant's
+            # session; ground/store/postgres.py is not mutated, the SQL it shares is (SQLite).
+            "-k",
+            "not postgres",
         ),
     ),
 }

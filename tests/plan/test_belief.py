@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -352,3 +354,16 @@ def test_maps_with_exact_zeros_or_exact_ones_have_finite_entropy(certain: float)
     b.measure(15, 20, 0.3, 0.1)
     assert np.isfinite(b.entropy())
     assert b.entropy() == pytest.approx(entropy(b.confidence), rel=1e-9)
+
+
+@pytest.mark.parametrize("clone", [copy.deepcopy, lambda b: pickle.loads(pickle.dumps(b))])
+def test_deepcopy_and_pickle_keep_the_map_one_array(clone: object) -> None:
+    b = uav_map()
+    b.measure(40, 20, 0.2, 0.1)
+    twin = clone(b)  # type: ignore[operator]
+    assert twin.measure(10, 10, 0.2, 0.2) == b.copy().measure(10, 10, 0.2, 0.2) > 0.0
+    assert twin.measure(10, 10, 0.2, 0.2) == 0.0  # the same measurement again gains nothing
+    assert twin.entropy() == pytest.approx(entropy(twin.confidence), rel=1e-12)
+    with pytest.raises(ValueError):
+        twin.confidence[0, 0] = 0.9
+    assert b.preview(10, 10, 0.2, 0.2) > 0.0  # the original is untouched

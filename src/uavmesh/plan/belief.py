@@ -214,6 +214,18 @@ class BeliefMap:
         new._buf = np.empty_like(self._buf)
         return new
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickle and deepcopy state without the stack's views: a copied view would not share
+        the copied stack's memory, and measurements would then update one and read the other."""
+        state = self.__dict__.copy()
+        for view in ("_c", "_q", "_view"):
+            del state[view]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._set_stack(self._s)
+
     # -- entropy --------------------------------------------------------------------------
 
     def entropy(self) -> float:
