@@ -7,7 +7,15 @@ import copy
 import numpy as np
 import pytest
 
-from uavmesh.plan import GREEDY_ROLLS, THESIS_2022, UAVMESH, ExplorationSim, StateError
+from uavmesh.plan import (
+    GREEDY_ROLLS,
+    THESIS_2022,
+    UAVMESH,
+    BeliefMap,
+    EpisodeOverError,
+    ExplorationSim,
+    StateError,
+)
 from uavmesh.plan.presets import Preset
 
 
@@ -148,3 +156,116 @@ def test_candidates_match_the_step_with_a_varying_wind_and_at_the_last_step(wind
             assert score == pytest.approx(out.rewards[0], rel=1e-12, abs=1e-12)
         sim.step([0.3])
     assert sim.done
+
+
+def reference_window(sim: ExplorationSim, i: int, c: np.ndarray) -> np.ndarray:
+    """The window image written out cell by cell: wind (clipped) and confidence, -1 off the map."""
+    r = sim.preset.window_radius
+    nx, ny = sim.preset.shape
+    cx, cy = round(sim.aircraft[i].x), round(sim.aircraft[i].y)
+    xs = np.arange(cx - r, cx + r)[:, None]
+    ys = np.arange(cy - r, cy + r)[None, :]
+    on_map = (xs >= 0) & (xs < nx) & (ys >= 0) & (ys < ny)
+    x, y = np.clip(xs, 0, nx - 1), np.clip(ys, 0, ny - 1)
+    wind = np.clip(sim.wind_grid, -1.0, 1.0)
+    cells = np.stack((wind[0][x, y], wind[1][x, y], c[x, y])).astype(np.float32)
+    return np.where(on_map, cells, np.float32(-1.0))
+
+
+def test_window_observations_anywhere_on_the_map_match_the_cells() -> None:
+    nx, ny = UAVMESH.shape
+    poses = [(50.0, 25.0, 0.0), (0.2, 0.3, 0.0), (nx - 1.2, ny - 0.8, 0.0), (23.0, 23.0, 1.0),
+             (24.0, 27.0, -1.0), (76.0, 26.6, 2.0), (10.0, 45.0, 0.5), (nx - 0.6, 3.0, 0.0)]
+    sim = ExplorationSim(UAVMESH, len(poses))
+    sim.reset(np.random.default_rng(2), poses=poses)
+    for _ in range(3):
+        for i in sim.live_uavs():
+            image = sim.observe(i)["image"]
+            np.testing.assert_array_equal(image, reference_window(sim, i, sim.belief.confidence))  # type: ignore[union-attr]
+        sim.step([0.4] * len(poses))
+    crashed = sim.alive.index(False)  # the last pose left the map: its window still works
+    np.testing.assert_array_equal(
+        sim.observe(crashed)["image"], reference_window(sim, crashed, sim.belief.confidence)  # type: ignore[union-attr]
+    )
+
+
+def test_observe_on_another_belief_map() -> None:
+    sim = flying()
+    other = BeliefMap.from_preset(UAVMESH, np.full(UAVMESH.shape, 0.7))
+    image = sim.observe(0, other)["image"]
+    np.testing.assert_array_equal(image, reference_window(sim, 0, other.confidence))
+    np.testing.assert_array_equal(
+        sim.observe(0)["image"], reference_window(sim, 0, sim.belief.confidence)  # type: ignore[union-attr]
+    )
+
+
+def test_actions_may_be_numpy_values_and_are_clipped() -> None:
+    steps = []
+    for action in (np.float32(0.3), np.array([0.3], np.float32), np.array([[0.3]]), 0.3):
+        sim = flying()
+        sim.step([action])
+        steps.append(sim.aircraft[0].pose)
+    assert steps[0] == steps[1] != steps[2] == steps[3]  # float32 0.3 is not 0.3
+    for high, edge in ((1.7, 1.0), (-3.0, -1.0)):
+        a, b = flying(), flying()
+        a.step([high])
+        b.step([edge])
+        assert a.aircraft[0].pose == b.aircraft[0].pose
+    with pytest.raises(StateError, match=r"^UAV 0 flies and needs an action$"):
+        flying().step([None])
+    with pytest.raises(StateError, match=r"^UAV 0's action is NaN$"):
+        flying().step([float("nan")])
+
+
+def test_step_outcome_of_a_crash_a_crashed_uav_and_the_expiry() -> None:
+    preset = UAVMESH.replace(episode_s=0.6)  # 3 steps
+    nx = preset.shape[0]
+    sim = ExplorationSim(preset, 2)
+    sim.reset(np.random.default_rng(4), poses=[(40.0, 25.0, 0.0), (nx - 0.6, 25.0, 0.0)])
+    with pytest.raises(StateError, match=r"^1 actions for 2 UAVs$"):
+        sim.step([0.0])
+    gain = sim.candidate_rewards(0, [0.2])[0]
+    out = sim.step([0.2, 0.0])
+    assert out.rewards == [gain, preset.crash_reward] and out.gains == [gain, 0.0]
+    assert out.crashed == [False, True] and out.active == [True, True]
+    assert out.cells[1] == (nx, 25) and not out.expired and not out.done
+    assert out.cells[0] == (round(sim.aircraft[0].x), round(sim.aircraft[0].y))
+    out = sim.step([0.2, None])
+    assert out.rewards[1] == 0.0 and out.gains[1] == 0.0
+    assert out.crashed == [False, False] and out.active == [True, False]
+    assert out.cells[1] == (nx, 25) and not out.done
+    gain = sim.candidate_rewards(0, [0.2])[0] - preset.expiry_reward
+    out = sim.step([0.2, None])
+    assert out.rewards == [pytest.approx(gain + preset.expiry_reward), 0.0]
+    assert out.gains == [pytest.approx(gain), 0.0]
+    assert out.expired and out.done and sim.done
+    with pytest.raises(EpisodeOverError, match=r"^the episode is over; call reset\(\)$"):
+        sim.step([0.0, None])
+
+
+def test_the_episode_ends_when_every_uav_crashed() -> None:
+    sim = at_the_east_edge(UAVMESH)
+    out = sim.step([0.0])
+    assert out.done and not out.expired and sim.done
+
+
+def test_step_one_is_step_for_one_uav() -> None:
+    preset = UAVMESH.replace(episode_s=0.4)
+    sim, twin = ExplorationSim(preset, 1), ExplorationSim(preset, 1)
+    for s in (sim, twin):
+        s.reset(np.random.default_rng(8), poses=[(40.0, 25.0, 0.0)])
+    for _ in range(2):
+        reward, gain, crashed, cell, expired = sim.step_one(0.5)
+        out = twin.step([0.5])
+        assert (reward, gain, crashed, cell, expired) == (
+            out.rewards[0], out.gains[0], out.crashed[0], out.cells[0], out.expired
+        )
+    assert expired and sim.done
+    with pytest.raises(EpisodeOverError, match=r"^the episode is over; call reset\(\)$"):
+        sim.step_one(0.0)
+    with pytest.raises(StateError, match=r"^step_one\(\) is for a one-UAV world; use step\(\)$"):
+        flying(n=2).step_one(0.0)
+    edge = at_the_east_edge(UAVMESH)
+    reward, gain, crashed, _, expired = edge.step_one(0.0)
+    assert (reward, gain, crashed, expired) == (UAVMESH.crash_reward, 0.0, True, False)
+    assert edge.done
