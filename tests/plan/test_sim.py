@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from uavmesh.plan import (
     StateError,
 )
 from uavmesh.plan.presets import Preset
+from uavmesh.plan.sim import Measurement
+from uavmesh.world import WindField, cubic_interpolate, random_confidence, random_wind
 
 
 def at_the_east_edge(preset: Preset) -> ExplorationSim:
@@ -269,3 +272,117 @@ def test_step_one_is_step_for_one_uav() -> None:
     reward, gain, crashed, _, expired = edge.step_one(0.0)
     assert (reward, gain, crashed, expired) == (UAVMESH.crash_reward, 0.0, True, False)
     assert edge.done
+
+
+@pytest.mark.parametrize(("episode_s", "period_s"), [(100.0, None), (3.0, 1.2), (1.0, 2.0)])
+def test_reset_draws_wind_confidence_and_starts_in_the_documented_order(
+    episode_s: float, period_s: float | None
+) -> None:
+    preset = THESIS_2022.replace(episode_s=episode_s, speed=3.0, gravity=9.5)
+    sim = ExplorationSim(preset, 2, wind_period_s=period_s)
+    sim.reset(np.random.default_rng(21))
+    rng = np.random.default_rng(21)
+    frames = 1 if period_s is None else math.ceil(episode_s / period_s) + 1
+    shape, pad = preset.shape, preset.start_padding
+    ctrl = random_wind(
+        rng, shape, spacing=preset.wind_spacing, amplitude=preset.wind_amplitude, frames=frames
+    )
+    conf = random_confidence(
+        rng,
+        shape,
+        spacing=preset.confidence_spacing,
+        low=preset.confidence_low,
+        high=preset.confidence_high,
+        mode=preset.confidence_mode,
+    )
+    starts = [
+        (rng.uniform(pad, shape[0] - 1 - pad), rng.uniform(pad, shape[1] - 1 - pad),
+         rng.uniform(-math.pi, math.pi))
+        for _ in range(2)
+    ]
+    wind = WindField(cubic_interpolate(ctrl, shape), period_s=period_s, control=ctrl)
+    assert sim.wind is not None and sim.wind.time_varying == (period_s is not None)
+    assert sim.wind.period_s == period_s
+    np.testing.assert_array_equal(sim.wind.control, wind.control)  # type: ignore[arg-type]
+    for t in (0.0, 0.7, episode_s):
+        np.testing.assert_array_equal(sim.wind.grid(t), wind.grid(t))
+    np.testing.assert_array_equal(sim.wind_grid, wind.grid(0.0))
+    np.testing.assert_array_equal(sim.belief.confidence, conf)  # type: ignore[union-attr]
+    np.testing.assert_array_equal(sim.initial_confidence, conf)  # type: ignore[arg-type]
+    assert sim.initial_entropy == sim.belief.entropy()  # type: ignore[union-attr]
+    assert [a.pose for a in sim.aircraft] == starts
+    assert [(a.speed, a.gravity) for a in sim.aircraft] == [(3.0, 9.5)] * 2
+    assert sim.alive == [True, True] and sim.steps == 0 and sim.measurements == []
+    assert not sim.done
+
+
+def test_reset_takes_a_wind_field_or_grid_and_refuses_wrong_shapes() -> None:
+    nx, ny = UAVMESH.shape
+    field = WindField.from_grid(np.full((2, nx, ny), 0.25))
+    sim = ExplorationSim(UAVMESH)
+    sim.reset(np.random.default_rng(0), wind=field)
+    assert sim.wind is field
+    strong = np.full((2, nx, ny), 1.7)
+    strong[1] = -2.5
+    sim.reset(np.random.default_rng(0), wind=strong, poses=[(50.0, 25.0, 0.0)])
+    np.testing.assert_array_equal(sim.wind_grid, strong)
+    r = UAVMESH.window_radius
+    assert tuple(sim.observe(0)["image"][:2, r, r]) == (1.0, -1.0)  # the image clips to [-1, 1]
+    full = ExplorationSim(UAVMESH, window=False)
+    full.reset(np.random.default_rng(0), wind=strong)
+    assert full.observe(0)["image"].shape == full.image_shape == (3, nx, ny)
+    assert full.observe(0)["image"][0].max() == 1.0 and full.observe(0)["image"][1].min() == -1.0
+    refusals = [
+        ({"wind": WindField.from_grid(np.zeros((2, 10, 10)))},
+         rf"wind field is \(10, 10\), the map is \({nx}, {ny}\)"),
+        ({"wind": np.zeros((2, nx, nx))},
+         rf"wind must be \(2, {nx}, {ny}\), got \(2, {nx}, {nx}\)"),
+        ({"confidence": np.full((ny, nx), 0.6)},
+         rf"confidence must be \({nx}, {ny}\), got \({ny}, {nx}\)"),
+        ({"poses": [None, None]}, "2 poses given for 1 UAVs"),
+        ({"poses": [(1.0, 2.0)]},
+         r"a pose is three finite numbers \(x, y, psi\), got \(1.0, 2.0\)"),
+        ({"poses": [(1.0, 2.0, math.nan)]}, r"a pose is three finite numbers \(x, y, psi\)"),
+        ({"poses": [(-0.6, 2.0, 0.0)]}, r"UAV 0 starts off the map at \(-0.6, 2.0\)"),
+    ]
+    for options, message in refusals:
+        with pytest.raises(StateError, match=f"^{message}"):
+            sim.reset(np.random.default_rng(0), **options)  # type: ignore[arg-type]
+
+
+def test_a_new_world_needs_a_reset_and_flies_one_uav_in_a_window() -> None:
+    sim = ExplorationSim(UAVMESH)
+    assert sim.n_uavs == 1 and sim.window and not sim.record
+    r = UAVMESH.window_radius
+    assert sim.image_shape == (3, 2 * r, 2 * r)
+    assert sim.done and sim.steps == 0 and sim.t == 0.0
+    assert (sim.wind, sim.belief, sim.initial_confidence) == (None, None, None)
+    assert (sim.aircraft, sim.alive, sim.measurements, sim.initial_entropy) == ([], [], [], 0.0)
+    with pytest.raises(EpisodeOverError):
+        sim.step([0.0])
+    with pytest.raises(StateError, match=r"^need at least one UAV, got 0$"):
+        ExplorationSim(UAVMESH, 0)
+    sim.reset(np.random.default_rng(0))
+    sim.step([0.0])
+    assert sim.measurements == []  # recorded only when asked
+
+
+def test_recorded_measurements_and_landing_on_the_edge_cells() -> None:
+    nx, ny = UAVMESH.shape
+    # each flies 0.4 cells straight out of the map's edge cells: rounds to the edge or beyond
+    poses = [(0.3, 25.0, math.pi), (40.0, 0.3, -math.pi / 2), (nx - 1.0, 25.0, 0.0),
+             (60.0, ny - 1.0, math.pi / 2), (0.1, 30.0, math.pi), (50.0, ny - 0.6, math.pi / 2)]
+    sim = ExplorationSim(UAVMESH, len(poses), record=True)
+    sim.reset(np.random.default_rng(1), poses=poses)
+    scores = [sim.candidate_rewards(i, [0.0])[0] for i in range(len(poses))]
+    out = sim.step([0.0] * len(poses))
+    assert out.cells == [(0, 25), (40, 0), (nx - 1, 25), (60, ny - 1), (-0, 30), (50, ny)]
+    assert out.crashed == [False, False, False, False, False, True]
+    assert scores[5] == UAVMESH.crash_reward
+    # the first four are far apart: no earlier footprint in the step changes their gains
+    assert scores[:4] == pytest.approx(out.rewards[:4], rel=1e-12)
+    grid = sim.wind_grid
+    assert sim.measurements == [
+        Measurement(1, i, cx, cy, float(grid[0, cx, cy]), float(grid[1, cx, cy]))
+        for i, (cx, cy) in enumerate(out.cells[:5])
+    ]
