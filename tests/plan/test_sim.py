@@ -386,3 +386,15 @@ def test_recorded_measurements_and_landing_on_the_edge_cells() -> None:
         Measurement(1, i, cx, cy, float(grid[0, cx, cy]), float(grid[1, cx, cy]))
         for i, (cx, cy) in enumerate(out.cells[:5])
     ]
+
+
+def test_uavs_after_a_crashed_one_still_fly_and_measure() -> None:
+    nx = UAVMESH.shape[0]
+    sim = ExplorationSim(UAVMESH, 2)
+    sim.reset(np.random.default_rng(6), poses=[(nx - 0.6, 25.0, 0.0), (40.0, 20.0, 0.0)])
+    assert sim.step([0.0, 0.0]).crashed == [True, False]
+    gain = sim.candidate_rewards(1, [0.3])[0]
+    out = sim.step([None, 0.3])
+    assert out.active == [False, True] and out.crashed == [False, False]
+    assert out.rewards == [0.0, gain] and out.gains == [0.0, gain] and gain > 0.0
+    assert out.cells[1] == (round(sim.aircraft[1].x), round(sim.aircraft[1].y))
