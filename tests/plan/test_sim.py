@@ -278,7 +278,14 @@ def test_step_one_is_step_for_one_uav() -> None:
 def test_reset_draws_wind_confidence_and_starts_in_the_documented_order(
     episode_s: float, period_s: float | None
 ) -> None:
-    preset = THESIS_2022.replace(episode_s=episode_s, speed=3.0, gravity=9.5)
+    preset = THESIS_2022.replace(
+        episode_s=episode_s,
+        speed=3.0,
+        gravity=9.5,
+        wind_spacing=17,
+        wind_amplitude=0.3,
+        confidence_spacing=7,
+    )
     sim = ExplorationSim(preset, 2, wind_period_s=period_s)
     sim.reset(np.random.default_rng(21))
     rng = np.random.default_rng(21)
@@ -398,3 +405,13 @@ def test_uavs_after_a_crashed_one_still_fly_and_measure() -> None:
     assert out.active == [False, True] and out.crashed == [False, False]
     assert out.rewards == [0.0, gain] and out.gains == [0.0, gain] and gain > 0.0
     assert out.cells[1] == (round(sim.aircraft[1].x), round(sim.aircraft[1].y))
+
+
+def test_a_copy_observes_the_whole_map_and_headings_stay_wrapped() -> None:
+    sim = flying(window=False)
+    twin = sim.copy()
+    np.testing.assert_array_equal(twin.observe(0)["image"], sim.observe(0)["image"])
+    for _ in range(40):
+        twin.step([1.0])
+        assert -math.pi <= twin.aircraft[0].psi < math.pi
+    assert not sim.steps
