@@ -70,3 +70,19 @@ def test_every_default_is_fresh(typestore: Typestore) -> None:
     first, second = field_default(typestore, desc), field_default(typestore, desc)
     first[0] = 1.0
     assert second[0] == 0.0
+
+
+def test_bounded_sequences_default_empty_too() -> None:
+    ints = (Nodetype.SEQUENCE, ((Nodetype.BASE, ("int32", 0)), 5))
+    names = (Nodetype.SEQUENCE, ((Nodetype.BASE, ("string", 0)), 3))
+    value = field_default(load_typestore(), ints)
+    assert isinstance(value, np.ndarray) and value.shape == (0,) and value.dtype == np.dtype("<i4")
+    assert field_default(load_typestore(), names) == []
+
+
+def test_arrays_default_to_zeros_of_their_own_dtype(typestore: Typestore) -> None:
+    uuid = fields_of(typestore, "unique_identifier_msgs/msg/UUID")["uuid"]
+    value = field_default(typestore, uuid)
+    assert value.dtype == np.dtype("u1") and value.shape == (16,) and not value.any()
+    flags = (Nodetype.ARRAY, ((Nodetype.BASE, ("bool", 0)), 4))
+    assert field_default(typestore, flags).dtype == np.dtype("?")

@@ -5,9 +5,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from rosbags.typesys.store import Typestore
 
-from uavmesh.codec import HEADER_SIZE, CodecError, PackError, PayloadSizeError, compile_layout
+from uavmesh.codec import (
+    HEADER_SIZE,
+    CodecError,
+    PackError,
+    PayloadSizeError,
+    compile_layout,
+    stamp_from_gps,
+)
 from uavmesh.msgs import load_typestore
 
 COV = [f"position_covariance[{i}]" for i in range(9)]
@@ -229,3 +238,67 @@ def test_unpack_many_structured_array(typestore: Typestore) -> None:
     assert np.allclose(table["pressure"], [1000, 1001, 1002, 1003, 1004])
     assert np.array_equal(layout.unpack_many(b"".join(rows)), table)
     assert math.isclose(float(table["humidity"][3]), 50.0)
+
+
+@pytest.mark.parametrize(
+    ("gps_time", "stamp"),
+    [
+        (0.0, (0, 0)),
+        (12.5, (12, 500_000_000)),
+        (5.000000001, (5, 1)),
+        (12.9999999997, (13, 0)),  # rounds up to a whole second: carried
+        (12.9999999994, (12, 999_999_999)),
+        (-0.25, (-1, 750_000_000)),
+        (1_700_000_000.25, (1_700_000_000, 250_000_000)),
+    ],
+)
+def test_stamp_from_gps_rounds_to_the_nanosecond(gps_time: float, stamp: tuple[int, int]) -> None:
+    got = stamp_from_gps(gps_time)
+    assert got == stamp and all(type(part) is int for part in got)
+
+
+@given(st.floats(0.0, 2e9))
+def test_stamp_from_gps_is_always_a_valid_time_close_to_the_input(gps_time: float) -> None:
+    sec, nsec = stamp_from_gps(gps_time)
+    assert 0 <= nsec < 1_000_000_000
+    assert abs(sec + nsec * 1e-9 - gps_time) <= 5e-7
+
+
+def test_every_unpacker_checks_the_length_and_says_expected_and_got(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    message = r"^environ_msgs/msg/Pth: payload of 13 bytes, expected 14$"
+    for unpack in (layout.unpack, layout.unpack_values, layout.unpack_dict):
+        with pytest.raises(PayloadSizeError, match=message) as refused:
+            unpack(b"\0" * 13)
+        assert (refused.value.expected, refused.value.got) == (14, 13)
+    with pytest.raises(PayloadSizeError, match=message) as refused:
+        layout.unpack_from(b"\0" * (HEADER_SIZE + 13), HEADER_SIZE)
+    assert (refused.value.expected, refused.value.got) == (14, 13)
+    with pytest.raises(PayloadSizeError, match=r"payload of 15 bytes, expected 14$"):
+        layout.unpack_from(b"\0" * 15, 0)
+
+
+def test_unpack_from_reads_the_payload_after_the_frame_header(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/Imu")
+    values = [float(i) / 7 for i in range(len(layout.fields))]
+    payload = struct.pack(layout.fmt, *values)
+    frame = b"\x07" * HEADER_SIZE + payload
+    msg = layout.unpack_from(frame, HEADER_SIZE, gps_time=3.25)
+    assert layout.values(msg) == layout.values(layout.unpack(payload, gps_time=3.25))
+    assert list(msg.orientation_covariance) == values[4:13]  # viewed out of the frame
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 250_000_000)
+    assert layout.unpack_dict(payload) == dict(zip(layout.fields, values, strict=True))
+
+
+def test_pack_error_says_which_field_does_not_fit_its_code(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    header = typestore.types["std_msgs/msg/Header"](
+        typestore.types["builtin_interfaces/msg/Time"](0, 0), ""
+    )
+    msg = typestore.types["environ_msgs/msg/Pth"](header, 70000, 1.0, 2.0, 3.0)
+    with pytest.raises(PackError) as refused:
+        layout.pack(msg)
+    assert str(refused.value).startswith(
+        "environ_msgs/msg/Pth: field serial = 70000 does not fit 'H': "
+    )
+    assert "ushort format requires 0 <= number <= 65535" in str(refused.value)
