@@ -302,3 +302,17 @@ def test_pack_error_says_which_field_does_not_fit_its_code(typestore: Typestore)
         "environ_msgs/msg/Pth: field serial = 70000 does not fit 'H': "
     )
     assert "ushort format requires 0 <= number <= 65535" in str(refused.value)
+
+
+def test_unpacked_sequences_are_empty_arrays_of_their_dtype_or_empty_lists(
+    typestore: Typestore,
+) -> None:
+    scan_layout = compile_layout(typestore, "sensor_msgs/msg/LaserScan")
+    scan = scan_layout.unpack(b"\0" * scan_layout.size, gps_time=1.0)
+    assert "ranges" in scan_layout.dropped and "intensities" in scan_layout.dropped
+    for values in (scan.ranges, scan.intensities):
+        assert isinstance(values, np.ndarray) and values.dtype == np.dtype("<f4")
+        assert values.shape == (0,)
+    status_layout = compile_layout(typestore, "diagnostic_msgs/msg/DiagnosticStatus")
+    status = status_layout.unpack(b"\x02")
+    assert status.level == 2 and status.values == [] and status.name == ""
