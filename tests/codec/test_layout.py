@@ -316,3 +316,26 @@ def test_unpacked_sequences_are_empty_arrays_of_their_dtype_or_empty_lists(
     status_layout = compile_layout(typestore, "diagnostic_msgs/msg/DiagnosticStatus")
     status = status_layout.unpack(b"\x02")
     assert status.level == 2 and status.values == [] and status.name == ""
+
+
+def test_fixed_arrays_of_messages_pack_each_element(tmp_path: Path) -> None:
+    (tmp_path / "lab_msgs" / "msg").mkdir(parents=True)
+    (tmp_path / "lab_msgs" / "msg" / "Corners.msg").write_text(
+        "geometry_msgs/Point32[2] corners\nuint8[3] tags\nstring[1] notes\n"
+    )
+    typestore = load_typestore([tmp_path])
+    layout = compile_layout(typestore, "lab_msgs/msg/Corners")
+    assert layout.fields == (
+        "corners[0].x", "corners[0].y", "corners[0].z",
+        "corners[1].x", "corners[1].y", "corners[1].z",
+        "tags[0]", "tags[1]", "tags[2]",
+    )
+    assert layout.fmt == "<ffffffBBB" and layout.dropped == ("notes[0]",)
+    point = typestore.types["geometry_msgs/msg/Point32"]
+    msg = typestore.types["lab_msgs/msg/Corners"](
+        [point(1.0, 2.0, 3.0), point(4.0, 5.0, 6.0)], np.array([7, 8, 9], np.uint8), ["x"]
+    )
+    back = layout.unpack(layout.pack(msg))
+    assert [(p.x, p.y, p.z) for p in back.corners] == [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]
+    assert list(back.tags) == [7, 8, 9] and back.tags.dtype == np.uint8
+    assert back.notes == [""]
