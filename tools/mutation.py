@@ -59,17 +59,18 @@ GROUPS: dict[str, Group] = {
             "tests/codec/test_layout.py",
             "tests/codec/test_cli.py",
             "tests/codec/test_roundtrip.py::test_typestore_has_many_transmittable_types",
-            "tests/codec/test_roundtrip.py::test_roundtrip_truncated_imu",
-            # The round trip of all 134 types takes 85 s, paid by every survivor: these
-            # types hold every struct code (? B b h H i I q Q f d), with and without a header.
+            "tests/codec/test_roundtrip.py::test_roundtrip_truncated_imu[100]",
+            # The round trip of all 134 types takes 85 s, paid by every survivor: these small
+            # types hold every struct code (? B b h H i I q Q f d), with and without a header
+            # (the 73-byte Imu truncation is also in test_layout.py, in a fraction of the time).
             *(
                 f"tests/codec/test_roundtrip.py::test_roundtrip_every_type[{name}]"
                 for name in (
                     "sensor_msgs/msg/NavSatFix",
                     "sensor_msgs/msg/Imu",
                     "environ_msgs/msg/Pth",
-                    "visualization_msgs/msg/Marker",
-                    "rcl_interfaces/msg/Parameter",
+                    "nav_msgs/msg/MapMetaData",
+                    "rcl_interfaces/msg/ParameterDescriptor",
                     "rcl_interfaces/msg/IntegerRange",
                     "lifecycle_msgs/msg/TransitionEvent",
                     "std_msgs/msg/Int16",

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
 from uavmesh.codec import (
@@ -15,6 +16,8 @@ from uavmesh.codec import (
     PackError,
     PayloadSizeError,
     compile_layout,
+    field_default,
+    payload_budget,
     stamp_from_gps,
 )
 from uavmesh.msgs import load_typestore
@@ -322,6 +325,7 @@ def test_fixed_arrays_of_messages_pack_each_element(tmp_path: Path) -> None:
     (tmp_path / "lab_msgs" / "msg").mkdir(parents=True)
     (tmp_path / "lab_msgs" / "msg" / "Corners.msg").write_text(
         "geometry_msgs/Point32[2] corners\nuint8[3] tags\nstring[1] notes\n"
+        "geometry_msgs/Pose[1] pose\n"
     )
     typestore = load_typestore([tmp_path])
     layout = compile_layout(typestore, "lab_msgs/msg/Corners")
@@ -329,13 +333,27 @@ def test_fixed_arrays_of_messages_pack_each_element(tmp_path: Path) -> None:
         "corners[0].x", "corners[0].y", "corners[0].z",
         "corners[1].x", "corners[1].y", "corners[1].z",
         "tags[0]", "tags[1]", "tags[2]",
+        "pose[0].position.x", "pose[0].position.y", "pose[0].position.z",
+        "pose[0].orientation.x", "pose[0].orientation.y", "pose[0].orientation.z",
+        "pose[0].orientation.w",
     )
-    assert layout.fmt == "<ffffffBBB" and layout.dropped == ("notes[0]",)
+    assert layout.fmt == "<ffffffBBBddddddd" and layout.dropped == ("notes[0]",)
     point = typestore.types["geometry_msgs/msg/Point32"]
+    pose = field_default(typestore, (Nodetype.NAME, "geometry_msgs/msg/Pose"))
+    pose.orientation.w = 1.0
     msg = typestore.types["lab_msgs/msg/Corners"](
-        [point(1.0, 2.0, 3.0), point(4.0, 5.0, 6.0)], np.array([7, 8, 9], np.uint8), ["x"]
+        [point(1.0, 2.0, 3.0), point(4.0, 5.0, 6.0)], np.array([7, 8, 9], np.uint8), ["x"], [pose]
     )
     back = layout.unpack(layout.pack(msg))
     assert [(p.x, p.y, p.z) for p in back.corners] == [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]
     assert list(back.tags) == [7, 8, 9] and back.tags.dtype == np.uint8
-    assert back.notes == [""]
+    assert back.notes == [""] and back.pose[0].orientation.w == 1.0
+
+
+def test_the_default_budget_is_a_256_byte_payload_without_trailer(tmp_path: Path) -> None:
+    (tmp_path / "lab_msgs" / "msg").mkdir(parents=True)
+    (tmp_path / "lab_msgs" / "msg" / "Blob.msg").write_text("uint8[247] data\n")
+    assert payload_budget(256) == 256 - HEADER_SIZE == 246
+    assert payload_budget(256, 8) == 238
+    layout = compile_layout(load_typestore([tmp_path]), "lab_msgs/msg/Blob")
+    assert layout.size == 246 and layout.truncated and layout.dropped == ("data[246]",)
