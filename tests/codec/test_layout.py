@@ -357,3 +357,33 @@ def test_the_default_budget_is_a_256_byte_payload_without_trailer(tmp_path: Path
     assert payload_budget(256, 8) == 238
     layout = compile_layout(load_typestore([tmp_path]), "lab_msgs/msg/Blob")
     assert layout.size == 246 and layout.truncated and layout.dropped == ("data[246]",)
+
+
+def test_unpack_many_checks_every_length_and_takes_one_byte_layouts(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    message = r"^environ_msgs/msg/Pth: payload of 15 bytes, expected 14$"
+    with pytest.raises(PayloadSizeError, match=message):
+        layout.unpack_many([b"\0" * 14, b"\0" * 15])
+    with pytest.raises(PayloadSizeError, match=message):
+        layout.unpack_many(b"\0" * 15)
+    flag = compile_layout(typestore, "std_msgs/msg/Bool")
+    assert list(flag.unpack_many(b"\x01\x00")["data"]) == [True, False]
+    assert len(flag.unpack_many(b"")) == 0
+    empty = compile_layout(typestore, "sensor_msgs/msg/JointState")  # only sequences: size 0
+    assert empty.size == 0
+    with pytest.raises(PayloadSizeError, match="payload of 0 bytes, expected 0"):
+        empty.unpack_many(b"")
+
+
+def test_a_budget_of_exactly_the_header_compiles_to_nothing(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=HEADER_SIZE)
+    assert layout.size == 0 and layout.truncated and not layout.transmit
+    assert layout.has_header is True
+    assert compile_layout(typestore, "std_msgs/msg/Bool").has_header is False
+    with pytest.raises(CodecError, match=r"^max payload 9 leaves no room for the 10-byte header$"):
+        compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=9)
+    with pytest.raises(
+        CodecError,
+        match=r"^max payload 17 leaves no room for the 10-byte header and 8-byte trailer$",
+    ):
+        compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=17, trailer=8)
