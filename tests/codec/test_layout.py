@@ -5,9 +5,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
-from uavmesh.codec import HEADER_SIZE, CodecError, PackError, PayloadSizeError, compile_layout
+from uavmesh.codec import (
+    HEADER_SIZE,
+    CodecError,
+    PackError,
+    PayloadSizeError,
+    compile_layout,
+    field_default,
+    payload_budget,
+    stamp_from_gps,
+)
 from uavmesh.msgs import load_typestore
 
 COV = [f"position_covariance[{i}]" for i in range(9)]
@@ -229,3 +241,149 @@ def test_unpack_many_structured_array(typestore: Typestore) -> None:
     assert np.allclose(table["pressure"], [1000, 1001, 1002, 1003, 1004])
     assert np.array_equal(layout.unpack_many(b"".join(rows)), table)
     assert math.isclose(float(table["humidity"][3]), 50.0)
+
+
+@pytest.mark.parametrize(
+    ("gps_time", "stamp"),
+    [
+        (0.0, (0, 0)),
+        (12.5, (12, 500_000_000)),
+        (5.000000001, (5, 1)),
+        (12.9999999997, (13, 0)),  # rounds up to a whole second: carried
+        (12.9999999994, (12, 999_999_999)),
+        (-0.25, (-1, 750_000_000)),
+        (1_700_000_000.25, (1_700_000_000, 250_000_000)),
+    ],
+)
+def test_stamp_from_gps_rounds_to_the_nanosecond(gps_time: float, stamp: tuple[int, int]) -> None:
+    got = stamp_from_gps(gps_time)
+    assert got == stamp and all(type(part) is int for part in got)
+
+
+@given(st.floats(0.0, 2e9))
+def test_stamp_from_gps_is_always_a_valid_time_close_to_the_input(gps_time: float) -> None:
+    sec, nsec = stamp_from_gps(gps_time)
+    assert 0 <= nsec < 1_000_000_000
+    assert abs(sec + nsec * 1e-9 - gps_time) <= 5e-7
+
+
+def test_every_unpacker_checks_the_length_and_says_expected_and_got(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    message = r"^environ_msgs/msg/Pth: payload of 13 bytes, expected 14$"
+    for unpack in (layout.unpack, layout.unpack_values, layout.unpack_dict):
+        with pytest.raises(PayloadSizeError, match=message) as refused:
+            unpack(b"\0" * 13)
+        assert (refused.value.expected, refused.value.got) == (14, 13)
+    with pytest.raises(PayloadSizeError, match=message) as refused:
+        layout.unpack_from(b"\0" * (HEADER_SIZE + 13), HEADER_SIZE)
+    assert (refused.value.expected, refused.value.got) == (14, 13)
+    with pytest.raises(PayloadSizeError, match=r"payload of 15 bytes, expected 14$"):
+        layout.unpack_from(b"\0" * 15, 0)
+
+
+def test_unpack_from_reads_the_payload_after_the_frame_header(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "sensor_msgs/msg/Imu")
+    values = [float(i) / 7 for i in range(len(layout.fields))]
+    payload = struct.pack(layout.fmt, *values)
+    frame = b"\x07" * HEADER_SIZE + payload
+    msg = layout.unpack_from(frame, HEADER_SIZE, gps_time=3.25)
+    assert layout.values(msg) == layout.values(layout.unpack(payload, gps_time=3.25))
+    assert list(msg.orientation_covariance) == values[4:13]  # viewed out of the frame
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 250_000_000)
+    assert layout.unpack_dict(payload) == dict(zip(layout.fields, values, strict=True))
+
+
+def test_pack_error_says_which_field_does_not_fit_its_code(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    header = typestore.types["std_msgs/msg/Header"](
+        typestore.types["builtin_interfaces/msg/Time"](0, 0), ""
+    )
+    msg = typestore.types["environ_msgs/msg/Pth"](header, 70000, 1.0, 2.0, 3.0)
+    with pytest.raises(PackError) as refused:
+        layout.pack(msg)
+    assert str(refused.value).startswith(
+        "environ_msgs/msg/Pth: field serial = 70000 does not fit 'H': "
+    )
+    assert "ushort format requires 0 <= number <= 65535" in str(refused.value)
+
+
+def test_unpacked_sequences_are_empty_arrays_of_their_dtype_or_empty_lists(
+    typestore: Typestore,
+) -> None:
+    scan_layout = compile_layout(typestore, "sensor_msgs/msg/LaserScan")
+    scan = scan_layout.unpack(b"\0" * scan_layout.size, gps_time=1.0)
+    assert "ranges" in scan_layout.dropped and "intensities" in scan_layout.dropped
+    for values in (scan.ranges, scan.intensities):
+        assert isinstance(values, np.ndarray) and values.dtype == np.dtype("<f4")
+        assert values.shape == (0,)
+    status_layout = compile_layout(typestore, "diagnostic_msgs/msg/DiagnosticStatus")
+    status = status_layout.unpack(b"\x02")
+    assert status.level == 2 and status.values == [] and status.name == ""
+
+
+def test_fixed_arrays_of_messages_pack_each_element(tmp_path: Path) -> None:
+    (tmp_path / "lab_msgs" / "msg").mkdir(parents=True)
+    (tmp_path / "lab_msgs" / "msg" / "Corners.msg").write_text(
+        "geometry_msgs/Point32[2] corners\nuint8[3] tags\nstring[1] notes\n"
+        "geometry_msgs/Pose[1] pose\n"
+    )
+    typestore = load_typestore([tmp_path])
+    layout = compile_layout(typestore, "lab_msgs/msg/Corners")
+    assert layout.fields == (
+        "corners[0].x", "corners[0].y", "corners[0].z",
+        "corners[1].x", "corners[1].y", "corners[1].z",
+        "tags[0]", "tags[1]", "tags[2]",
+        "pose[0].position.x", "pose[0].position.y", "pose[0].position.z",
+        "pose[0].orientation.x", "pose[0].orientation.y", "pose[0].orientation.z",
+        "pose[0].orientation.w",
+    )
+    assert layout.fmt == "<ffffffBBBddddddd" and layout.dropped == ("notes[0]",)
+    point = typestore.types["geometry_msgs/msg/Point32"]
+    pose = field_default(typestore, (Nodetype.NAME, "geometry_msgs/msg/Pose"))
+    pose.orientation.w = 1.0
+    msg = typestore.types["lab_msgs/msg/Corners"](
+        [point(1.0, 2.0, 3.0), point(4.0, 5.0, 6.0)], np.array([7, 8, 9], np.uint8), ["x"], [pose]
+    )
+    back = layout.unpack(layout.pack(msg))
+    assert [(p.x, p.y, p.z) for p in back.corners] == [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)]
+    assert list(back.tags) == [7, 8, 9] and back.tags.dtype == np.uint8
+    assert back.notes == [""] and back.pose[0].orientation.w == 1.0
+
+
+def test_the_default_budget_is_a_256_byte_payload_without_trailer(tmp_path: Path) -> None:
+    (tmp_path / "lab_msgs" / "msg").mkdir(parents=True)
+    (tmp_path / "lab_msgs" / "msg" / "Blob.msg").write_text("uint8[247] data\n")
+    assert payload_budget(256) == 256 - HEADER_SIZE == 246
+    assert payload_budget(256, 8) == 238
+    layout = compile_layout(load_typestore([tmp_path]), "lab_msgs/msg/Blob")
+    assert layout.size == 246 and layout.truncated and layout.dropped == ("data[246]",)
+
+
+def test_unpack_many_checks_every_length_and_takes_one_byte_layouts(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth")
+    message = r"^environ_msgs/msg/Pth: payload of 15 bytes, expected 14$"
+    with pytest.raises(PayloadSizeError, match=message):
+        layout.unpack_many([b"\0" * 14, b"\0" * 15])
+    with pytest.raises(PayloadSizeError, match=message):
+        layout.unpack_many(b"\0" * 15)
+    flag = compile_layout(typestore, "std_msgs/msg/Bool")
+    assert list(flag.unpack_many(b"\x01\x00")["data"]) == [True, False]
+    assert len(flag.unpack_many(b"")) == 0
+    empty = compile_layout(typestore, "sensor_msgs/msg/JointState")  # only sequences: size 0
+    assert empty.size == 0
+    with pytest.raises(PayloadSizeError, match="payload of 0 bytes, expected 0"):
+        empty.unpack_many(b"")
+
+
+def test_a_budget_of_exactly_the_header_compiles_to_nothing(typestore: Typestore) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=HEADER_SIZE)
+    assert layout.size == 0 and layout.truncated and not layout.transmit
+    assert layout.has_header is True
+    assert compile_layout(typestore, "std_msgs/msg/Bool").has_header is False
+    with pytest.raises(CodecError, match=r"^max payload 9 leaves no room for the 10-byte header$"):
+        compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=9)
+    with pytest.raises(
+        CodecError,
+        match=r"^max payload 17 leaves no room for the 10-byte header and 8-byte trailer$",
+    ):
+        compile_layout(typestore, "environ_msgs/msg/Pth", max_payload=17, trailer=8)
