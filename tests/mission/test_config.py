@@ -15,7 +15,7 @@ from uavmesh.mission.outdir import check_db, check_out_dir, default_out_dir
 
 def test_defaults_and_derived_values(tmp_path: Path) -> None:
     c = MissionConfig(out_dir=tmp_path)
-    assert (c.uavs, c.duration_s, c.speed, c.policy, c.preset) == (3, 300.0, 5.0, "sac",
+    assert (c.uavs, c.duration_s, c.speed, c.policy, c.preset) == (3, 300.0, 5.0, "lookahead",
                                                                    "uavmesh")
     assert c.hostnames == ("uav1", "uav2", "uav3")
     assert c.db == f"sqlite:///{tmp_path / 'mission.sqlite'}"

@@ -1,8 +1,8 @@
 """Short missions end to end: emulated mesh, UAV nodes, ground station, planner, report.
 
 Each mission flies 2 UAVs for 60 simulated seconds at x10 (a few seconds of wall time plus
-start-up and the report). The ``sac`` mission runs through the Python API (its running parts
-stay inspectable), the ``lawnmower`` one through the command line.
+start-up and the report). The default policy's (``lookahead``) mission runs through the Python
+API (its running parts stay inspectable), the ``lawnmower`` one through the command line.
 """
 
 from __future__ import annotations
@@ -45,8 +45,8 @@ def config(out: Path, **changes: Any) -> MissionConfig:
 
 
 @pytest.fixture(scope="module")
-def sac(tmp_path_factory: pytest.TempPathFactory) -> tuple[Mission, MissionResult]:
-    mission = Mission(config(tmp_path_factory.mktemp("sac")))
+def default(tmp_path_factory: pytest.TempPathFactory) -> tuple[Mission, MissionResult]:
+    mission = Mission(config(tmp_path_factory.mktemp("default")))
     return mission, mission.run()
 
 
@@ -67,8 +67,8 @@ def received_track(db: str, uav: str) -> np.ndarray:
                      for r in rows])
 
 
-def test_every_uav_registers_and_stores_every_topic(sac: tuple[Mission, MissionResult]) -> None:
-    mission, result = sac
+def test_every_uav_registers_and_stores_every_topic(default: tuple[Mission, MissionResult]) -> None:
+    mission, result = default
     assert mission.live is not None
     for uav in UAVS:
         assert mission.live.station.session.address_of(uav) is not None
@@ -81,8 +81,8 @@ def test_every_uav_registers_and_stores_every_topic(sac: tuple[Mission, MissionR
         assert u.drop_rate < 10.0 and u.delay_median is not None and u.delay_median < 2.0
 
 
-def test_plans_are_delivered_and_followed(sac: tuple[Mission, MissionResult]) -> None:
-    _mission, result = sac
+def test_plans_are_delivered_and_followed(default: tuple[Mission, MissionResult]) -> None:
+    _mission, result = default
     rounds = DURATION / result.config.round_s
     assert result.rounds >= 0.8 * rounds
     for u in result.uavs:
@@ -93,8 +93,8 @@ def test_plans_are_delivered_and_followed(sac: tuple[Mission, MissionResult]) ->
         assert u.off_map_steps == 0 and u.left_map_at is None
 
 
-def test_the_measurements_remove_entropy(sac: tuple[Mission, MissionResult]) -> None:
-    mission, result = sac
+def test_the_measurements_remove_entropy(default: tuple[Mission, MissionResult]) -> None:
+    mission, result = default
     assert mission.live is not None
     picture = mission.live.picture
     assert result.entropy_measured > 0.01
@@ -118,8 +118,8 @@ def _prior(result: MissionResult) -> np.ndarray:
     return build_world(get_preset(result.config.preset), result.config.uavs, SEED).prior
 
 
-def test_the_report_and_the_files(sac: tuple[Mission, MissionResult]) -> None:
-    _mission, result = sac
+def test_the_report_and_the_files(default: tuple[Mission, MissionResult]) -> None:
+    _mission, result = default
     out = result.out_dir
     report = (out / "report.md").read_text()
     assert "entropy removed" in report and "Table 2.3" in report
@@ -131,7 +131,7 @@ def test_the_report_and_the_files(sac: tuple[Mission, MissionResult]) -> None:
         with Image.open(path) as image:
             assert image.size[0] > 300 and image.size[1] > 200
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["uavs"] == 2 and summary["policy"] == "sac" and summary["duration"] == 60
+    assert summary["uavs"] == 2 and summary["policy"] == "lookahead" and summary["duration"] == 60
     assert summary["entropy_removed"] == pytest.approx(result.entropy_removed)
     assert summary["information_gain"] == pytest.approx(result.information_gain)
     assert "information gain" in report and summary["speed_achieved"] > 0
@@ -146,9 +146,9 @@ def test_the_report_and_the_files(sac: tuple[Mission, MissionResult]) -> None:
     assert (out / "mission.sqlite").stat().st_size > 0
 
 
-def test_sac_and_lawnmower_fly_different_tracks(sac: tuple[Mission, MissionResult],
-                                                lawnmower: Path) -> None:
-    _mission, result = sac
+def test_the_default_and_lawnmower_fly_different_tracks(
+        default: tuple[Mission, MissionResult], lawnmower: Path) -> None:
+    _mission, result = default
     summary = json.loads((lawnmower / "summary.json").read_text())
     assert summary["policy"] == "lawnmower" and (lawnmower / "report.md").is_file()
     assert all(u["plan_followed"] > 0.95 for u in summary["per_uav"].values())

@@ -59,7 +59,7 @@ def _non_negative_float(text: str) -> float:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from uavmesh.dashboard.cli import add_live_options
-    from uavmesh.plan.registry import policy_names
+    from uavmesh.plan.registry import DEFAULT_MISSION_POLICY, policy_names
 
     p = subparsers.add_parser(
         "mission",
@@ -77,9 +77,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    " as it keeps up)")
     p.add_argument("--fixed-speed", action="store_true",
                    help="never slow down (delays then grow with the machine's load)")
-    p.add_argument("--policy", default="sac", metavar="NAME|DIR",
-                   help=f"planner: {', '.join(policy_names(mission=True))} (default sac: the "
-                   "shipped policy, turn-taking) or a trained policy directory")
+    p.add_argument("--policy", default=DEFAULT_MISSION_POLICY, metavar="NAME|DIR",
+                   help=f"planner: {', '.join(policy_names(mission=True))} (default "
+                   f"{DEFAULT_MISSION_POLICY}; sac: the shipped policy, turn-taking) or a trained "
+                   "policy directory")
     p.add_argument("--preset", default="uavmesh", help="POMDP preset (default uavmesh)")
     p.add_argument("--relay", action="store_true",
                    help="add a relay half-way between the ground station and the map")

@@ -13,6 +13,7 @@ from typing import Literal
 
 from uavmesh.mission.errors import MissionConfigError
 from uavmesh.plan.aircraft import MAX_ROLL_DEG
+from uavmesh.plan.registry import DEFAULT_MISSION_POLICY
 from uavmesh.uav.config import DEFAULT_ORIGIN
 
 __all__ = ["MAX_SPEED", "MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode"]
@@ -48,7 +49,7 @@ class MissionConfig:
     uavs: int = 3
     duration_s: float = 300.0
     speed: float = 5.0
-    policy: str = "sac"
+    policy: str = DEFAULT_MISSION_POLICY
     """A policy registered for missions (:mod:`uavmesh.plan.registry`) or a trained policy
     directory."""
     preset: str = "uavmesh"
@@ -60,6 +61,9 @@ class MissionConfig:
     paced: bool = True
     """Slow the clock below ``speed`` while the pipeline falls behind (``mission.pace``);
     False: run at exactly ``speed`` (the delays then describe the host's load)."""
+    plan_process: bool = True
+    """Plan each round in a worker process (:mod:`.planworker`), so the search does not hold
+    the GIL the radio's and the fleet's threads need; False: on the planner thread."""
     processes: bool = False
     """Run the mesh emulator and each aircraft as its own process (``uavmesh mesh``, ``uavmesh
     uav``: :mod:`.procfleet`); False: all of them as threads of the mission's process."""

@@ -36,7 +36,7 @@ from uavmesh.ground.feed import RowCallback, Subscription
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.picture import GroundPicture
-from uavmesh.mission.planner import RoundInput, RoundPlanner
+from uavmesh.mission.planner import RoundInput, RoundPlanning
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.sim import Plan
@@ -136,7 +136,7 @@ class LoopStats:
 class PlannerLoop:
     """Runs the rounds on its own thread (:meth:`start`), or one at a time (:meth:`run_round`)."""
 
-    def __init__(self, config: LoopSettings, picture: GroundPicture, planner: RoundPlanner,
+    def __init__(self, config: LoopSettings, picture: GroundPicture, planner: RoundPlanning,
                  sender: Sender, typestore: Any, clock: Clock, *,
                  truth_wind: FloatArray | None = None,
                  latency: Callable[[], float] | None = None) -> None:

@@ -32,6 +32,7 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,7 +54,7 @@ from uavmesh.plan.sim import ExplorationSim
 from uavmesh.plan.turntaking import TurnTakingPlanner
 from uavmesh.sim.failsafe import SafeLoiter
 
-__all__ = ["RoundInput", "RoundPlanner"]
+__all__ = ["RoundInput", "RoundPlanner", "RoundPlanning"]
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +73,18 @@ class RoundInput:
     """Each aircraft's estimated pose at the start (None: not heard from yet)."""
     predicted: Sequence[Sequence[tuple[int, int]]] = field(default_factory=tuple)
     """Cells each aircraft flies before the start whose winds have not arrived yet."""
+
+
+class RoundPlanning(Protocol):
+    """What the planner loop plans with: a :class:`RoundPlanner`, here or in a worker
+    process (:class:`~uavmesh.mission.planworker.PlannerWorker`)."""
+
+    geofence_cuts: list[int]
+
+    def warm_up(self, prior: FloatArray) -> None: ...
+
+    def plan(self, belief: BeliefMap, wind: FloatArray,
+             rin: RoundInput) -> list[tuple[float, ...] | None]: ...
 
 
 class RoundPlanner:

@@ -42,7 +42,8 @@ from uavmesh.mission.loop import LoopSettings, PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
 from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
 from uavmesh.mission.picture import GroundPicture
-from uavmesh.mission.planner import RoundPlanner
+from uavmesh.mission.planner import RoundPlanner, RoundPlanning
+from uavmesh.mission.planworker import PlannerWorker
 from uavmesh.mission.plume_fit import PlumeEstimate, fit_plume
 from uavmesh.mission.procfleet import ProcessFleet
 from uavmesh.mission.report import ReportData, write_report
@@ -134,11 +135,8 @@ class Mission:
         c.out_dir.mkdir(parents=True, exist_ok=True)
         world = build_world(get_preset(c.preset), c.uavs, c.seed)
         typestore = load_typestore()
-        planner = RoundPlanner(world.preset, c.uavs, c.policy, seed=c.seed,
-                               sac_dir=c.sac_policy_dir,
-                               loiter=SafeLoiter.for_preset(world.preset, c.loiter_roll_deg))
-        planner.warm_up(world.prior)
         with ExitStack() as stack:
+            planner = self._planner(world, stack)
             stack.enter_context(_single_threaded_blas())
             links = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="uavmesh-mesh-")))
             fleet: Fleet = (ProcessFleet if c.processes else EmulatedFleet)(c, world, typestore,
@@ -146,8 +144,19 @@ class Mission:
             stack.callback(fleet.close)
             return self._with_fleet(fleet, world, typestore, planner, stack)
 
+    def _planner(self, world: MissionWorld, stack: ExitStack) -> RoundPlanning:
+        """The round planner, warmed up: in a worker process unless ``plan_process`` is off."""
+        c = self.config
+        kind = PlannerWorker if c.plan_process else RoundPlanner
+        planner = kind(world.preset, c.uavs, c.policy, seed=c.seed, sac_dir=c.sac_policy_dir,
+                       loiter=SafeLoiter.for_preset(world.preset, c.loiter_roll_deg))
+        if isinstance(planner, PlannerWorker):
+            stack.callback(planner.close)
+        planner.warm_up(world.prior)
+        return planner
+
     def _with_fleet(self, fleet: Fleet, world: MissionWorld, typestore: Any,
-                    planner: RoundPlanner, stack: ExitStack) -> MissionResult:
+                    planner: RoundPlanning, stack: ExitStack) -> MissionResult:
         from uavmesh.ground import open_store
         from uavmesh.radio import open_transport
 
@@ -173,7 +182,7 @@ class Mission:
     # -- start, fly, stop ------------------------------------------------------------------------
 
     def _start(self, fleet: Fleet, world: MissionWorld, typestore: Any,
-               planner: RoundPlanner, store: Any, radio: Any, clock: PublishedClock) -> _Live:
+               planner: RoundPlanning, store: Any, radio: Any, clock: PublishedClock) -> _Live:
         from uavmesh.ground import GroundStation
 
         c = self.config

@@ -35,6 +35,7 @@ from uavmesh.plan.policies import (
 from uavmesh.plan.presets import Preset, get_preset
 
 __all__ = [
+    "DEFAULT_MISSION_POLICY",
     "POLICY_REGISTRY",
     "PolicyEntry",
     "PolicyFactory",
@@ -47,6 +48,9 @@ __all__ = [
     "unregister_policy",
 ]
 
+DEFAULT_MISSION_POLICY = "lookahead"
+"""The policy ``uavmesh mission`` flies unless told otherwise (the one that maps best in the
+closed loop, docs/mission.md)."""
 TRAINED_POLICY_FILE = "policy.json"
 """What marks a directory as a trained (exported) policy."""
 
@@ -98,10 +102,10 @@ def _shipped_sac(spec: PolicySpec) -> Policy:
     return _trained_policy(str(directory), "sac")
 
 
-def _lookahead(spec: PolicySpec) -> Policy:
+def _lookahead(spec: PolicySpec, *, shared_belief: bool = True) -> Policy:
     from uavmesh.plan.lookahead import LookaheadConfig, LookaheadPolicy
 
-    config = LookaheadConfig()
+    config = LookaheadConfig(shared_belief=shared_belief)
     if spec.round_steps is not None:  # one search per round: the round's world is fresh
         config = dataclasses.replace(config, replan_every=min(spec.round_steps, config.horizon))
     return LookaheadPolicy(config)
@@ -115,6 +119,9 @@ POLICY_REGISTRY: dict[str, PolicyEntry] = _entries(
     PolicyEntry("sac", _shipped_sac, "the shipped SAC policy of the preset (turn-taking)"),
     PolicyEntry("lookahead", _lookahead,
                 "receding-horizon search on the belief; several UAVs plan in turns"),
+    PolicyEntry("lookahead-alone", functools.partial(_lookahead, shared_belief=False),
+                "lookahead with each UAV planning alone on the belief (no turns)",
+                mission=False),
     PolicyEntry("greedy", lambda spec: GreedyPolicy(), "best immediate reward of 17 rolls"),
     PolicyEntry("lawnmower", _lawnmower, "boustrophedon lanes along the long axis"),
     PolicyEntry("random", lambda spec: RandomPolicy(), "uniform random rolls", mission=False),

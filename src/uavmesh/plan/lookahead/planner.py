@@ -22,6 +22,7 @@ from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.errors import PolicyError
 from uavmesh.plan.lookahead.rollout import BatchRollout, FootprintTable
 from uavmesh.plan.lookahead.search import LookaheadConfig, RollPlan, fallback_actions, search
+from uavmesh.plan.lookahead.terminal import TerminalValue
 from uavmesh.plan.policies import PolicyContext
 from uavmesh.plan.sim import ExplorationSim, Observation
 
@@ -68,15 +69,34 @@ class LookaheadPolicy:
         self._table = rollout.table
         return rollout
 
+    def terminal(
+        self, sim: ExplorationSim, belief: BeliefMap, claims: Sequence[tuple[float, float]]
+    ) -> TerminalValue | None:
+        """The terminal value on ``belief`` (None when its weight is 0)."""
+        c = self.config
+        if c.terminal_weight <= 0:
+            return None
+        return TerminalValue(
+            sim.preset, belief.confidence, c.terminal_weight, c.terminal_radius, claims,
+            c.territory_sigma,
+        )
+
     def replan(
-        self, sim: ExplorationSim, uav: int, belief: BeliefMap, ctx: PolicyContext
+        self,
+        sim: ExplorationSim,
+        uav: int,
+        belief: BeliefMap,
+        ctx: PolicyContext,
+        claims: Sequence[tuple[float, float]] = (),
     ) -> RollPlan:
-        """Search a new plan from UAV ``uav``'s pose on ``belief``."""
+        """Search a new plan from UAV ``uav``'s pose on ``belief`` (``claims``: the end
+        positions of the UAVs that planned before, see :class:`TerminalValue`)."""
         started = time.perf_counter()
         rollout = self.rollout(sim, belief)
         shift = sim.steps - self.plan_start
         plan = search(
-            rollout, sim.aircraft[uav].pose, self.config, ctx.generator(), self.plan, shift
+            rollout, sim.aircraft[uav].pose, self.config, ctx.generator(), self.plan, shift,
+            self.terminal(sim, belief, claims),
         )
         self.plan = plan
         self.plan_start = sim.steps
@@ -154,10 +174,13 @@ class LookaheadPlanner:
         wind = sim.wind_grid
         nx, ny = sim.preset.shape
         steps_left = sim.preset.n_steps - sim.steps
+        claims: list[tuple[float, float]] = []
         for rank, i in enumerate(order):
-            plan = self.policies[i].replan(sim, i, predicted, contexts[i])
+            plan = self.policies[i].replan(sim, i, predicted, contexts[i], claims)
             if rank == len(order) - 1:
                 break
+            if plan.cells:
+                claims.append(plan.cells[-1])
             for cx, cy in plan.cells[:steps_left]:
                 if 0 <= cx < nx and 0 <= cy < ny:
                     predicted.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))

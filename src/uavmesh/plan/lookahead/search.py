@@ -12,6 +12,7 @@ plan. With none, the fallback is kept.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,14 @@ class LookaheadConfig:
     shared_belief: bool = True
     """Several UAVs plan in turn, each on the belief with the earlier ones' predicted
     footprints; False: each plans alone on the current belief."""
+    terminal_weight: float = 0.0
+    """Weight of the terminal value: the mean potential gain around a plan's end cell
+    (:mod:`~uavmesh.plan.lookahead.terminal`); 0: none."""
+    terminal_radius: int = 6
+    """Half-width (cells) of the box the terminal value averages over."""
+    territory_sigma: float = 0.0
+    """Planning in turns: the terminal value is scaled down within about this many cells of
+    the end cells of the UAVs that planned before (0: no claims)."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.knots < 1 or self.knots > self.horizon:
@@ -60,6 +69,8 @@ class LookaheadConfig:
             raise PolicyError("lookahead needs 1 <= replan_every <= horizon")
         if not (self.init_std > 0 and self.min_std >= 0):
             raise PolicyError("lookahead needs init_std > 0 and min_std >= 0")
+        if self.terminal_weight < 0 or self.terminal_radius < 0 or self.territory_sigma < 0:
+            raise PolicyError("lookahead needs terminal_weight, radius and sigma >= 0")
 
 
 @dataclass
@@ -93,8 +104,10 @@ def search(
     rng: np.random.Generator,
     previous: RollPlan | None = None,
     shift: int = 0,
+    terminal: Callable[[FloatArray, FloatArray], FloatArray] | None = None,
 ) -> RollPlan:
-    """The best safe roll sequence from ``pose`` (see the module docstring)."""
+    """The best safe roll sequence from ``pose`` (see the module docstring); ``terminal``
+    values each candidate's end position (added to its predicted reward)."""
     t, k = config.horizon, config.knots
     step_knot = _knot_index(t, k)
     starts = np.searchsorted(step_knot, np.arange(k))
@@ -117,7 +130,10 @@ def search(
             knots = actions[:, starts]
         gains, traj, on_map = rollout.evaluate(pose, actions)
         loiter = loiter_direction(traj.x[:, -1], traj.y[:, -1], traj.psi[:, -1], rollout.preset)
-        score = gains.sum(axis=1)
+        reward = gains.sum(axis=1)
+        score = reward.copy()
+        if terminal is not None:
+            score += terminal(traj.x[:, -1], traj.y[:, -1])
         score[~(on_map & (loiter != 0))] = -math.inf
         order = np.argsort(-score, kind="stable")
         top = int(order[0])
@@ -126,7 +142,7 @@ def search(
             cx, cy = traj.cells
             best = RollPlan(
                 actions[top].copy(),
-                best_score,
+                float(reward[top]),
                 list(zip(cx[top].tolist(), cy[top].tolist(), strict=True)),
                 int(loiter[top]),
             )

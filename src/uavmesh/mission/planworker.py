@@ -1,0 +1,103 @@
+"""The round planner in a worker process, so its search does not hold the radio's GIL.
+
+A round's planning is pure-Python-heavy numpy (lookahead's candidate batches, the geofence's
+flights): run on the planner thread it holds the GIL in short slices for its whole length,
+and the station's and the emulated fleet's threads wait behind it -- rows reach the store
+late and the next round starts late. :class:`PlannerWorker` keeps one
+:class:`~uavmesh.mission.planner.RoundPlanner` alive in a persistent worker process (its
+policies' state, the lookahead's last plans and the lawnmower's lanes, lives there from round
+to round); each round sends it the belief's confidence, the wind estimate and the
+:class:`~uavmesh.mission.planner.RoundInput` and gets the plans back, while the planner
+thread waits without the GIL. ``spawn``: the child shares nothing with the mission's threads.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import BrokenExecutor, ProcessPoolExecutor
+from pathlib import Path
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavmesh.mission.config import ROUND_STEPS
+from uavmesh.mission.errors import MissionError
+from uavmesh.mission.planner import RoundInput, RoundPlanner
+from uavmesh.plan.belief import BeliefMap
+from uavmesh.plan.presets import Preset
+from uavmesh.sim.failsafe import SafeLoiter
+
+__all__ = ["PlannerWorker"]
+
+FloatArray = NDArray[np.float64]
+Plans = list[tuple[float, ...] | None]
+T = TypeVar("T")
+WORKER_START_S = 120.0
+"""Seconds the worker may take to start and plan its warm-up round (imports, first ONNX run)."""
+
+_planner: RoundPlanner | None = None
+"""The worker process's planner (set by :func:`_start`; never set in the mission's process)."""
+
+
+def _start(preset: Preset, n_uavs: int, policy: str, seed: int, sac_dir: Path | None,
+           horizon: int, loiter: SafeLoiter | None) -> None:
+    global _planner
+    _planner = RoundPlanner(preset, n_uavs, policy, seed=seed, sac_dir=sac_dir,
+                            horizon=horizon, loiter=loiter)
+
+
+def _warm_up(prior: FloatArray) -> None:
+    assert _planner is not None
+    _planner.warm_up(prior)
+
+
+def _plan(confidence: FloatArray, wind: FloatArray, rin: RoundInput) -> tuple[Plans, list[int]]:
+    assert _planner is not None
+    belief = BeliefMap.from_preset(_planner.preset, confidence)
+    return _planner.plan(belief, wind, rin), list(_planner.geofence_cuts)
+
+
+class PlannerWorker:
+    """A :class:`RoundPlanner` in its own process, with the same :meth:`plan` and
+    :meth:`warm_up` (call :meth:`close` when done)."""
+
+    def __init__(self, preset: Preset, n_uavs: int, policy: str, *, seed: int = 0,
+                 sac_dir: Path | None = None, horizon: int = ROUND_STEPS,
+                 loiter: SafeLoiter | None = None) -> None:
+        self.preset = preset
+        self.policy_name = policy
+        self.horizon = horizon
+        self.geofence_cuts = [0] * n_uavs
+        """Plans cut by the geofence, per aircraft (as of the last round)."""
+        self._pool = ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_start,
+            initargs=(preset, n_uavs, policy, seed, sac_dir, horizon, loiter))
+
+    def warm_up(self, prior: FloatArray) -> None:
+        """Start the worker and plan its throw-away round (see :meth:`RoundPlanner.warm_up`)."""
+        self._call(_warm_up, prior, timeout=WORKER_START_S)
+
+    def plan(self, belief: BeliefMap, wind: FloatArray,
+             rin: RoundInput) -> list[tuple[float, ...] | None]:
+        """The round's plans, as :meth:`RoundPlanner.plan` makes them (in the worker)."""
+        plans, cuts = self._call(_plan, belief.confidence, wind, rin, timeout=None)
+        self.geofence_cuts = cuts
+        return plans
+
+    def _call(self, fn: Callable[..., T], *args: object, timeout: float | None) -> T:
+        try:
+            return self._pool.submit(fn, *args).result(timeout)
+        except (BrokenExecutor, TimeoutError) as exc:
+            raise MissionError(f"the planner's worker process failed: {exc!r}") from exc
+
+    def close(self) -> None:
+        """Stop the worker process."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> PlannerWorker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
