@@ -58,3 +58,14 @@ def test_terminal_settings_are_validated() -> None:
     for bad in ({"terminal_weight": -1.0}, {"terminal_radius": -1}, {"territory_sigma": -2.0}):
         with pytest.raises(PolicyError):
             LookaheadConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_a_mission_round_plans_once_with_the_rounds_budget() -> None:
+    from uavmesh.plan.registry import PolicySpec, build_policy
+
+    policy = build_policy("lookahead", PolicySpec(PRESET, round_steps=10), mission=True)
+    assert isinstance(policy, LookaheadPolicy)
+    default = LookaheadConfig()
+    assert policy.config.replan_every == 10
+    assert policy.config.candidates == default.round_candidates < default.candidates
+    assert LookaheadConfig(horizon=8).for_rounds(10).replan_every == 8

@@ -18,7 +18,6 @@ onnxruntime loads when one is built.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -107,7 +106,7 @@ def _lookahead(spec: PolicySpec, *, shared_belief: bool = True) -> Policy:
 
     config = LookaheadConfig(shared_belief=shared_belief)
     if spec.round_steps is not None:  # one search per round: the round's world is fresh
-        config = dataclasses.replace(config, replan_every=min(spec.round_steps, config.horizon))
+        config = config.for_rounds(spec.round_steps)
     return LookaheadPolicy(config)
 
 

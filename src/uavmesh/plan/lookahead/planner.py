@@ -44,7 +44,8 @@ class LookaheadPolicy:
         self.plan: RollPlan | None = None
         self.plan_start = 0
         self.plan_seconds: list[float] = []
-        self._table: FootprintTable | None = None
+        self.table: FootprintTable | None = None
+        """The footprints of the last wind planned on (a planner shares one between UAVs)."""
 
     @staticmethod
     def joint_planner(policies: Sequence[LookaheadPolicy]) -> LookaheadPlanner:
@@ -55,7 +56,7 @@ class LookaheadPolicy:
         self.plan = None
         self.plan_start = 0
         self.plan_seconds = []
-        self._table = None
+        self.table = None
 
     def due(self, sim: ExplorationSim) -> bool:
         """Whether this step needs a new plan."""
@@ -64,9 +65,9 @@ class LookaheadPolicy:
     def rollout(self, sim: ExplorationSim, belief: BeliefMap) -> BatchRollout:
         """A batch evaluator on ``belief`` and the world's wind (footprints cached per wind)."""
         rollout = BatchRollout(
-            sim.preset, belief.confidence, sim.wind_grid, sim.steps, self._table
+            sim.preset, belief.confidence, sim.wind_grid, sim.steps, self.table
         )
-        self._table = rollout.table
+        self.table = rollout.table
         return rollout
 
     def terminal(
@@ -132,6 +133,7 @@ class LookaheadPlanner:
             raise PolicyError("the lookahead planner drives lookahead policies only")
         self.policies = list(policies)
         self.orders: list[list[int]] = []
+        self.table: FootprintTable | None = None
 
     @property
     def plan_seconds(self) -> list[float]:
@@ -147,6 +149,7 @@ class LookaheadPlanner:
         for policy, ctx in zip(self.policies, contexts, strict=True):
             policy.reset(ctx)
         self.orders = []
+        self.table = None
 
     def actions(self, sim: ExplorationSim, contexts: Sequence[PolicyContext]) -> list[float | None]:
         live = sim.live_uavs()
@@ -157,6 +160,17 @@ class LookaheadPlanner:
             for i in range(sim.n_uavs)
         ]
 
+    def _share_table(self, uav: int) -> LookaheadPolicy:
+        """UAV ``uav``'s policy, given the fleet's footprint table (one wind, one table: in a
+        mission every round has a new wind estimate); call :meth:`_keep_table` after."""
+        policy = self.policies[uav]
+        if self.table is not None:
+            policy.table = self.table
+        return policy
+
+    def _keep_table(self, uav: int) -> None:
+        self.table = self.policies[uav].table
+
     def _replan(
         self, sim: ExplorationSim, live: list[int], contexts: Sequence[PolicyContext]
     ) -> None:
@@ -165,10 +179,14 @@ class LookaheadPlanner:
         shared = self.policies[live[0]].config.shared_belief and len(live) > 1
         if not shared:
             for i in live:
-                self.policies[i].replan(sim, i, belief, contexts[i])
+                self._share_table(i).replan(sim, i, belief, contexts[i])
+                self._keep_table(i)
             return
         predicted = belief.copy()
-        values = {i: self.policies[i].fallback_value(sim, i, predicted) for i in live}
+        values = {}
+        for i in live:
+            values[i] = self._share_table(i).fallback_value(sim, i, predicted)
+            self._keep_table(i)
         order = sorted(live, key=lambda i: (-values[i], i))
         self.orders.append(order)
         wind = sim.wind_grid
@@ -176,7 +194,8 @@ class LookaheadPlanner:
         steps_left = sim.preset.n_steps - sim.steps
         claims: list[tuple[float, float]] = []
         for rank, i in enumerate(order):
-            plan = self.policies[i].replan(sim, i, predicted, contexts[i], claims)
+            plan = self._share_table(i).replan(sim, i, predicted, contexts[i], claims)
+            self._keep_table(i)
             if rank == len(order) - 1:
                 break
             if plan.cells:

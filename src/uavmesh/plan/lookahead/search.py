@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +46,9 @@ class LookaheadConfig:
     """Spread of the first iteration's knot values (actions in [-1, 1])."""
     min_std: float = 0.1
     """Lower bound of the spread, so later iterations still explore."""
+    round_candidates: int = 24
+    """Candidates per iteration when planning a mission's rounds (:meth:`for_rounds`): a
+    round plans every UAV at once, within the round's share of a loaded machine."""
     shared_belief: bool = True
     """Several UAVs plan in turn, each on the belief with the earlier ones' predicted
     footprints; False: each plans alone on the current belief."""
@@ -63,6 +66,8 @@ class LookaheadConfig:
             raise PolicyError("lookahead needs 1 <= knots <= horizon")
         if self.candidates < 2 or not 1 <= self.elites <= self.candidates:
             raise PolicyError("lookahead needs candidates >= 2 and 1 <= elites <= candidates")
+        if self.round_candidates < 2 or self.round_candidates < self.elites:
+            raise PolicyError("lookahead needs round_candidates >= 2 and >= elites")
         if self.iterations < 1:
             raise PolicyError("lookahead needs iterations >= 1")
         if not 1 <= self.replan_every <= self.horizon:
@@ -71,6 +76,13 @@ class LookaheadConfig:
             raise PolicyError("lookahead needs init_std > 0 and min_std >= 0")
         if self.terminal_weight < 0 or self.terminal_radius < 0 or self.territory_sigma < 0:
             raise PolicyError("lookahead needs terminal_weight, radius and sigma >= 0")
+
+    def for_rounds(self, round_steps: int) -> LookaheadConfig:
+        """The configuration for a caller that plans once per round of ``round_steps`` steps
+        from a fresh world (a mission): one search per round, with the round's budget."""
+        return replace(
+            self, replan_every=min(round_steps, self.horizon), candidates=self.round_candidates
+        )
 
 
 @dataclass
