@@ -38,7 +38,7 @@ def test_terminal_value_prefers_unmapped_ground_and_respects_claims() -> None:
     y = np.array([25.0, 25.0, 25.0])
     west, east, edge = value(x, y)
     assert west == 0.0 and edge < east
-    assert east == pytest.approx(2.0 * potential_gain(PRESET, c)[80, 25])
+    assert east == pytest.approx(2.0)  # unmapped: the most a cell can gain
     claimed = TerminalValue(PRESET, c, weight=2.0, radius=3, claims=[(80, 25)], sigma=5.0)
     near, far = claimed(np.array([80.0, 80.0]), np.array([25.0, 45.0]))
     assert near < 0.2 * east and far > 0.9 * east

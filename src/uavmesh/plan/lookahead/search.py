@@ -40,7 +40,7 @@ class LookaheadConfig:
     """Cross-entropy iterations per plan."""
     elites: int = 8
     """Best candidates the next iteration's distribution is fitted to."""
-    replan_every: int = 5
+    replan_every: int = 8
     """Steps flown of each plan before the next is made."""
     init_std: float = 0.7
     """Spread of the first iteration's knot values (actions in [-1, 1])."""
@@ -52,12 +52,12 @@ class LookaheadConfig:
     shared_belief: bool = True
     """Several UAVs plan in turn, each on the belief with the earlier ones' predicted
     footprints; False: each plans alone on the current belief."""
-    terminal_weight: float = 0.0
-    """Weight of the terminal value: the mean potential gain around a plan's end cell
-    (:mod:`~uavmesh.plan.lookahead.terminal`); 0: none."""
+    terminal_weight: float = 10.0
+    """Weight of the terminal value: the mean potential gain around a plan's end cell, as a
+    fraction of a cell's most (:mod:`~uavmesh.plan.lookahead.terminal`); 0: none."""
     terminal_radius: int = 6
     """Half-width (cells) of the box the terminal value averages over."""
-    territory_sigma: float = 0.0
+    territory_sigma: float = 15.0
     """Planning in turns: the terminal value is scaled down within about this many cells of
     the end cells of the UAVs that planned before (0: no claims)."""
 

@@ -4,7 +4,9 @@ A horizon of tens of steps sees a few cells ahead (0.4 cells a step on both pres
 without a value beyond it a plan cannot tell an end pose facing unmapped ground from one
 facing ground just mapped, and UAVs planning alone drift into the same region. The terminal
 value of an end cell is the mean *potential gain* of the cells within ``radius`` (what a
-peak footprint measurement would gain in each, on the plan's belief), times ``weight``.
+peak footprint measurement would gain in each, on the plan's belief) as a fraction of the
+most a cell can gain (from the preset's lowest confidence), times ``weight``: the same
+weight means the same on both presets' reward scales.
 
 With several UAVs planning in turns (``territory``) the potential is also scaled down near
 the end cells of the UAVs that planned before, by ``1 - exp(-d² / (2 sigma²))``: a soft claim
@@ -72,6 +74,8 @@ class TerminalValue:
         sigma: float = 0.0,
     ) -> None:
         potential = potential_gain(preset, confidence)
+        lowest = potential_gain(preset, np.full((1, 1), preset.confidence_low))
+        potential = potential / max(float(lowest[0, 0]), 1e-12)
         if claims and sigma > 0:
             gx = np.arange(preset.shape[0], dtype=np.float64)[:, None]
             gy = np.arange(preset.shape[1], dtype=np.float64)[None, :]
