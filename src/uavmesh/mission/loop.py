@@ -1,9 +1,8 @@
 """The planner's thread: rows in, roll plans out, one round every H steps of mission time.
 
 Round ``k`` covers GPS times ``[T_k, T_k + H dt)`` with ``T_{k+1} = T_k + H dt``. The thread
-wakes ``uplink_lead_s`` plus its own planning time (the slowest of the last rounds) before
-``T_k``, folds the rows received since the last round into the
-:class:`~uavmesh.mission.picture.GroundPicture`,
+wakes ``uplink_lead_s`` plus its own (measured) planning time before ``T_k``, folds the rows
+received since the last round into the :class:`~uavmesh.mission.picture.GroundPicture`,
 refits the wind estimate, estimates each aircraft's pose at ``T_k`` from its fixes and the
 rolls it was sent (:mod:`uavmesh.mission.predict`), plans the round
 (:class:`~uavmesh.mission.planner.RoundPlanner`) and sends each aircraft its ``RollPlan``
@@ -24,7 +23,6 @@ import math
 import queue
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -58,9 +56,6 @@ FIRST_PLAN_S = 1.0
 MAX_LATENCY_S = 4.0
 PLAN_TIME_PRIOR_S = 0.05
 """Wall seconds a round is assumed to take before one has been timed."""
-PLAN_TIME_ROUNDS = 8
-"""A round is assumed to take as long as the slowest of the last this many: on a loaded
-machine planning times swing 2-3x, and a round that starts late leaves the fleet loitering."""
 
 
 class Sender(Protocol):
@@ -161,7 +156,7 @@ class PlannerLoop:
         self.rounds: list[RoundRecord] = []
         self.history: list[HistoryPoint] = []
         self.stats = LoopStats(plans_sent=dict.fromkeys(self.hostnames, 0))
-        self._plan_walls: deque[float] = deque([PLAN_TIME_PRIOR_S], maxlen=PLAN_TIME_ROUNDS)
+        self._plan_wall = PLAN_TIME_PRIOR_S
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -226,7 +221,7 @@ class PlannerLoop:
         latency (a low quantile of the uplink's delays, capped)."""
         latency = min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
         rate = getattr(self.clock, "rate", self.config.speed)  # a paced clock's rate now
-        return max(self._plan_walls) * rate + latency
+        return self._plan_wall * rate + latency
 
     def _lead(self) -> float:
         """When to wake before a round starts: what it needs plus the uplink margin."""
@@ -245,7 +240,7 @@ class PlannerLoop:
                 start = self._align_up(now + self._lead())
             t0 = time.perf_counter()
             self.run_round(now, start, round_id, late=late)
-            self._plan_walls.append(time.perf_counter() - t0)
+            self._plan_wall = 0.8 * self._plan_wall + 0.2 * (time.perf_counter() - t0)
             start += self.config.round_s
             round_id += 1
 
