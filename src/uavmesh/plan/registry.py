@@ -118,12 +118,12 @@ POLICY_REGISTRY: dict[str, PolicyEntry] = _entries(
     PolicyEntry("sac", _shipped_sac, "the shipped SAC policy of the preset (turn-taking)"),
     PolicyEntry("lookahead", _lookahead,
                 "receding-horizon search on the belief; several UAVs plan in turns"),
-    PolicyEntry("lookahead-alone", functools.partial(_lookahead, shared_belief=False),
-                "lookahead with each UAV planning alone on the belief (no turns)",
-                mission=False),
     PolicyEntry("greedy", lambda spec: GreedyPolicy(), "best immediate reward of 17 rolls"),
     PolicyEntry("lawnmower", _lawnmower, "boustrophedon lanes along the long axis"),
     PolicyEntry("random", lambda spec: RandomPolicy(), "uniform random rolls", mission=False),
+    PolicyEntry("lookahead-alone", functools.partial(_lookahead, shared_belief=False),
+                "lookahead with each UAV planning alone on the belief (no turns)",
+                mission=False),
 )
 """Every policy by name, in the order ``--help`` lists them."""
 
