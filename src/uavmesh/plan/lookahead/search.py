@@ -46,7 +46,7 @@ class LookaheadConfig:
     """Spread of the first iteration's knot values (actions in [-1, 1])."""
     min_std: float = 0.1
     """Lower bound of the spread, so later iterations still explore."""
-    round_candidates: int = 24
+    round_candidates: int = 12
     """Candidates per iteration when planning a mission's rounds (:meth:`for_rounds`): a
     round plans every UAV at once, within the round's share of a loaded machine."""
     shared_belief: bool = True
