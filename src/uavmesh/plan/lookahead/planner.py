@@ -22,6 +22,7 @@ from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.errors import PolicyError
 from uavmesh.plan.lookahead.rollout import BatchRollout, FootprintTable
 from uavmesh.plan.lookahead.search import LookaheadConfig, RollPlan, fallback_actions, search
+from uavmesh.plan.lookahead.terminal import TerminalValue
 from uavmesh.plan.policies import PolicyContext
 from uavmesh.plan.sim import ExplorationSim, Observation
 
@@ -43,7 +44,8 @@ class LookaheadPolicy:
         self.plan: RollPlan | None = None
         self.plan_start = 0
         self.plan_seconds: list[float] = []
-        self._table: FootprintTable | None = None
+        self.table: FootprintTable | None = None
+        """The footprints of the last wind planned on (a planner shares one between UAVs)."""
 
     @staticmethod
     def joint_planner(policies: Sequence[LookaheadPolicy]) -> LookaheadPlanner:
@@ -54,7 +56,7 @@ class LookaheadPolicy:
         self.plan = None
         self.plan_start = 0
         self.plan_seconds = []
-        self._table = None
+        self.table = None
 
     def due(self, sim: ExplorationSim) -> bool:
         """Whether this step needs a new plan."""
@@ -63,20 +65,39 @@ class LookaheadPolicy:
     def rollout(self, sim: ExplorationSim, belief: BeliefMap) -> BatchRollout:
         """A batch evaluator on ``belief`` and the world's wind (footprints cached per wind)."""
         rollout = BatchRollout(
-            sim.preset, belief.confidence, sim.wind_grid, sim.steps, self._table
+            sim.preset, belief.confidence, sim.wind_grid, sim.steps, self.table
         )
-        self._table = rollout.table
+        self.table = rollout.table
         return rollout
 
+    def terminal(
+        self, sim: ExplorationSim, belief: BeliefMap, claims: Sequence[tuple[float, float]]
+    ) -> TerminalValue | None:
+        """The terminal value on ``belief`` (None when its weight is 0)."""
+        c = self.config
+        if c.terminal_weight <= 0:
+            return None
+        return TerminalValue(
+            sim.preset, belief.confidence, c.terminal_weight, c.terminal_radius, claims,
+            c.territory_sigma,
+        )
+
     def replan(
-        self, sim: ExplorationSim, uav: int, belief: BeliefMap, ctx: PolicyContext
+        self,
+        sim: ExplorationSim,
+        uav: int,
+        belief: BeliefMap,
+        ctx: PolicyContext,
+        claims: Sequence[tuple[float, float]] = (),
     ) -> RollPlan:
-        """Search a new plan from UAV ``uav``'s pose on ``belief``."""
+        """Search a new plan from UAV ``uav``'s pose on ``belief`` (``claims``: the end
+        positions of the UAVs that planned before, see :class:`TerminalValue`)."""
         started = time.perf_counter()
         rollout = self.rollout(sim, belief)
         shift = sim.steps - self.plan_start
         plan = search(
-            rollout, sim.aircraft[uav].pose, self.config, ctx.generator(), self.plan, shift
+            rollout, sim.aircraft[uav].pose, self.config, ctx.generator(), self.plan, shift,
+            self.terminal(sim, belief, claims),
         )
         self.plan = plan
         self.plan_start = sim.steps
@@ -112,6 +133,7 @@ class LookaheadPlanner:
             raise PolicyError("the lookahead planner drives lookahead policies only")
         self.policies = list(policies)
         self.orders: list[list[int]] = []
+        self.table: FootprintTable | None = None
 
     @property
     def plan_seconds(self) -> list[float]:
@@ -127,6 +149,7 @@ class LookaheadPlanner:
         for policy, ctx in zip(self.policies, contexts, strict=True):
             policy.reset(ctx)
         self.orders = []
+        self.table = None
 
     def actions(self, sim: ExplorationSim, contexts: Sequence[PolicyContext]) -> list[float | None]:
         live = sim.live_uavs()
@@ -137,6 +160,17 @@ class LookaheadPlanner:
             for i in range(sim.n_uavs)
         ]
 
+    def _share_table(self, uav: int) -> LookaheadPolicy:
+        """UAV ``uav``'s policy, given the fleet's footprint table (one wind, one table: in a
+        mission every round has a new wind estimate); call :meth:`_keep_table` after."""
+        policy = self.policies[uav]
+        if self.table is not None:
+            policy.table = self.table
+        return policy
+
+    def _keep_table(self, uav: int) -> None:
+        self.table = self.policies[uav].table
+
     def _replan(
         self, sim: ExplorationSim, live: list[int], contexts: Sequence[PolicyContext]
     ) -> None:
@@ -145,19 +179,27 @@ class LookaheadPlanner:
         shared = self.policies[live[0]].config.shared_belief and len(live) > 1
         if not shared:
             for i in live:
-                self.policies[i].replan(sim, i, belief, contexts[i])
+                self._share_table(i).replan(sim, i, belief, contexts[i])
+                self._keep_table(i)
             return
         predicted = belief.copy()
-        values = {i: self.policies[i].fallback_value(sim, i, predicted) for i in live}
+        values = {}
+        for i in live:
+            values[i] = self._share_table(i).fallback_value(sim, i, predicted)
+            self._keep_table(i)
         order = sorted(live, key=lambda i: (-values[i], i))
         self.orders.append(order)
         wind = sim.wind_grid
         nx, ny = sim.preset.shape
         steps_left = sim.preset.n_steps - sim.steps
+        claims: list[tuple[float, float]] = []
         for rank, i in enumerate(order):
-            plan = self.policies[i].replan(sim, i, predicted, contexts[i])
+            plan = self._share_table(i).replan(sim, i, predicted, contexts[i], claims)
+            self._keep_table(i)
             if rank == len(order) - 1:
                 break
+            if plan.cells:
+                claims.append(plan.cells[-1])
             for cx, cy in plan.cells[:steps_left]:
                 if 0 <= cx < nx and 0 <= cy < ny:
                     predicted.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))

@@ -12,7 +12,8 @@ plan. With none, the fallback is kept.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,27 +40,49 @@ class LookaheadConfig:
     """Cross-entropy iterations per plan."""
     elites: int = 8
     """Best candidates the next iteration's distribution is fitted to."""
-    replan_every: int = 5
+    replan_every: int = 8
     """Steps flown of each plan before the next is made."""
     init_std: float = 0.7
     """Spread of the first iteration's knot values (actions in [-1, 1])."""
     min_std: float = 0.1
     """Lower bound of the spread, so later iterations still explore."""
+    round_candidates: int = 12
+    """Candidates per iteration when planning a mission's rounds (:meth:`for_rounds`): a
+    round plans every UAV at once, within the round's share of a loaded machine."""
     shared_belief: bool = True
     """Several UAVs plan in turn, each on the belief with the earlier ones' predicted
     footprints; False: each plans alone on the current belief."""
+    terminal_weight: float = 10.0
+    """Weight of the terminal value: the mean potential gain around a plan's end cell, as a
+    fraction of a cell's most (:mod:`~uavmesh.plan.lookahead.terminal`); 0: none."""
+    terminal_radius: int = 6
+    """Half-width (cells) of the box the terminal value averages over."""
+    territory_sigma: float = 15.0
+    """Planning in turns: the terminal value is scaled down within about this many cells of
+    the end cells of the UAVs that planned before (0: no claims)."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.knots < 1 or self.knots > self.horizon:
             raise PolicyError("lookahead needs 1 <= knots <= horizon")
         if self.candidates < 2 or not 1 <= self.elites <= self.candidates:
             raise PolicyError("lookahead needs candidates >= 2 and 1 <= elites <= candidates")
+        if self.round_candidates < 2 or self.round_candidates < self.elites:
+            raise PolicyError("lookahead needs round_candidates >= 2 and >= elites")
         if self.iterations < 1:
             raise PolicyError("lookahead needs iterations >= 1")
         if not 1 <= self.replan_every <= self.horizon:
             raise PolicyError("lookahead needs 1 <= replan_every <= horizon")
         if not (self.init_std > 0 and self.min_std >= 0):
             raise PolicyError("lookahead needs init_std > 0 and min_std >= 0")
+        if self.terminal_weight < 0 or self.terminal_radius < 0 or self.territory_sigma < 0:
+            raise PolicyError("lookahead needs terminal_weight, radius and sigma >= 0")
+
+    def for_rounds(self, round_steps: int) -> LookaheadConfig:
+        """The configuration for a caller that plans once per round of ``round_steps`` steps
+        from a fresh world (a mission): one search per round, with the round's budget."""
+        return replace(
+            self, replan_every=min(round_steps, self.horizon), candidates=self.round_candidates
+        )
 
 
 @dataclass
@@ -93,8 +116,10 @@ def search(
     rng: np.random.Generator,
     previous: RollPlan | None = None,
     shift: int = 0,
+    terminal: Callable[[FloatArray, FloatArray], FloatArray] | None = None,
 ) -> RollPlan:
-    """The best safe roll sequence from ``pose`` (see the module docstring)."""
+    """The best safe roll sequence from ``pose`` (see the module docstring); ``terminal``
+    values each candidate's end position (added to its predicted reward)."""
     t, k = config.horizon, config.knots
     step_knot = _knot_index(t, k)
     starts = np.searchsorted(step_knot, np.arange(k))
@@ -117,7 +142,10 @@ def search(
             knots = actions[:, starts]
         gains, traj, on_map = rollout.evaluate(pose, actions)
         loiter = loiter_direction(traj.x[:, -1], traj.y[:, -1], traj.psi[:, -1], rollout.preset)
-        score = gains.sum(axis=1)
+        reward = gains.sum(axis=1)
+        score = reward.copy()
+        if terminal is not None:
+            score += terminal(traj.x[:, -1], traj.y[:, -1])
         score[~(on_map & (loiter != 0))] = -math.inf
         order = np.argsort(-score, kind="stable")
         top = int(order[0])
@@ -126,7 +154,7 @@ def search(
             cx, cy = traj.cells
             best = RollPlan(
                 actions[top].copy(),
-                best_score,
+                float(reward[top]),
                 list(zip(cx[top].tolist(), cy[top].tolist(), strict=True)),
                 int(loiter[top]),
             )
