@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import pytest
@@ -101,3 +102,38 @@ def test_the_end_folds_in_everything_up_to_the_end(tmp_path: Any) -> None:
     loop.finish(GPS0 + 6.0)
     assert loop.picture.winds and max(t for t, *_ in loop.picture.winds) <= GPS0 + 6.0
     assert loop.picture.steps == 30
+
+
+class SlowPlanner:
+    """A round planner double whose rounds take ``seconds`` of wall time; it reads the loop's
+    overrun from inside its round."""
+
+    def __init__(self, inner: RoundPlanner, seconds: float) -> None:
+        self.inner, self.seconds = inner, seconds
+        self.loop: PlannerLoop | None = None
+        self.overrun_inside: float | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def plan(self, *args: Any) -> Any:
+        time.sleep(self.seconds)
+        assert self.loop is not None
+        self.overrun_inside = self.loop.overrun()
+        return self.inner.plan(*args)
+
+
+def test_planning_that_outgrows_its_round_at_this_rate_is_an_overrun(tmp_path: Any) -> None:
+    loop, _sender, clock = make_loop(tmp_path)
+    slow = SlowPlanner(loop.planner, 0.2)  # type: ignore[arg-type]
+    slow.loop = loop
+    loop.planner = slow  # type: ignore[assignment]
+    clock.rate = 1.0  # type: ignore[attr-defined]
+    assert loop.overrun() == 0.0  # rounds assumed to take 0.05 s fit a 2-s round
+    clock.rate = 100.0  # type: ignore[attr-defined]
+    # inside the round: its 0.2 s so far are 20 simulated s of a 2-s round (with headroom)
+    loop.run_round(GPS0, GPS0 + 2.0, 0)
+    assert slow.overrun_inside is not None and slow.overrun_inside > 1.5 * 20.0 - 2.0
+    assert loop.overrun() > 0.0  # and the next round is expected to take as long
+    clock.rate = 1.0  # type: ignore[attr-defined]
+    assert loop.overrun() == 0.0

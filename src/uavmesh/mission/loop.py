@@ -56,6 +56,9 @@ FIRST_PLAN_S = 1.0
 MAX_LATENCY_S = 4.0
 PLAN_TIME_PRIOR_S = 0.05
 """Wall seconds a round is assumed to take before one has been timed."""
+PLAN_HEADROOM = 1.5
+"""A round's planning should fit its round this many times over (its time varies round to
+round): beyond that the pacer slows the clock (:meth:`PlannerLoop.overrun`)."""
 
 
 class Sender(Protocol):
@@ -157,6 +160,7 @@ class PlannerLoop:
         self.history: list[HistoryPoint] = []
         self.stats = LoopStats(plans_sent=dict.fromkeys(self.hostnames, 0))
         self._plan_wall = PLAN_TIME_PRIOR_S
+        self._round_began: float | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -227,6 +231,19 @@ class PlannerLoop:
         """When to wake before a round starts: what it needs plus the uplink margin."""
         return self.config.uplink_lead_s + self._need()
 
+    def overrun(self) -> float:
+        """Simulated seconds by which planning outgrows its round at the clock's rate now, with
+        headroom (0 while it fits); the round in progress counts with its time so far. A lag
+        signal for the pacer, which then slows the clock before rounds start late."""
+        wall = self._plan_wall
+        began = self._round_began
+        if began is not None:
+            wall = max(wall, time.perf_counter() - began)
+        latency = min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
+        rate = getattr(self.clock, "rate", self.config.speed)
+        need = PLAN_HEADROOM * wall * rate + latency + self.config.uplink_lead_s
+        return max(0.0, need - self.config.round_s)
+
     def _rounds(self) -> None:
         start = self._align_up(self.picture.gps0 + FIRST_PLAN_S)
         round_id = 0
@@ -238,9 +255,7 @@ class PlannerLoop:
             late = now + self._need() > start
             if late:
                 start = self._align_up(now + self._lead())
-            t0 = time.perf_counter()
             self.run_round(now, start, round_id, late=late)
-            self._plan_wall = 0.8 * self._plan_wall + 0.2 * (time.perf_counter() - t0)
             start += self.config.round_s
             round_id += 1
 
@@ -249,15 +264,20 @@ class PlannerLoop:
     def run_round(self, now: float, start: float, round_id: int, *,
                   late: bool = False) -> RoundRecord:
         """Fold in the received rows, plan the round that starts at GPS ``start``, send it."""
-        t0 = time.perf_counter()
-        with self._lock:
-            self._refresh(now)
-            fitted, poses, predicted = self._poses(start)
-            rin = RoundInput(self.picture.step_of(start), poses, predicted)
-            rolls = self.planner.plan(self.picture.belief, self.picture.estimate, rin)
-            sent = self._send(start, round_id, rolls) if self._uplink_on(now) else ()
+        t0 = self._round_began = time.perf_counter()
+        try:
+            with self._lock:
+                self._refresh(now)
+                fitted, poses, predicted = self._poses(start)
+                rin = RoundInput(self.picture.step_of(start), poses, predicted)
+                rolls = self.planner.plan(self.picture.belief, self.picture.estimate, rin)
+                sent = self._send(start, round_id, rolls) if self._uplink_on(now) else ()
+        finally:
+            self._round_began = None
+        wall = time.perf_counter() - t0
+        self._plan_wall = 0.8 * self._plan_wall + 0.2 * wall
         record = RoundRecord(round_id, self.mission_time(start), self.mission_time(now),
-                             time.perf_counter() - t0, sent, late, tuple(poses), tuple(fitted))
+                             wall, sent, late, tuple(poses), tuple(fitted))
         self.rounds.append(record)
         self.stats.rounds += 1
         self.stats.late_rounds += int(late)

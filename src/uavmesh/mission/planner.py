@@ -121,10 +121,11 @@ class RoundPlanner:
         """Plan one throw-away round and fit a wind estimate once, before the clock starts:
         the first ONNX run and the scikit-learn import take a second or more, which the
         mission's clock (and every radio thread, for the import holds the GIL) cannot spare."""
-        from uavmesh.plan.wind_estimate import fit_wind
+        from uavmesh.plan.wind_estimate import fit_wind, warm_up
 
         p = self.preset
         centre = Pose(0.0, (p.map_x - 1) / 2.0, (p.map_y - 1) / 2.0, 0.0)
+        warm_up(p.shape)
         wind = fit_wind(np.array([[1.0, 1.0, 0.1, 0.1], [5.0, 3.0, -0.1, 0.2]]), p.shape)
         fresh = list(self._fresh)
         self.plan(BeliefMap.from_preset(p, prior), wind, RoundInput(0, [centre] * self.n))

@@ -52,6 +52,7 @@ from uavmesh.mission.tomlout import dumps
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.view import FleetLine, LiveView, ViewState
 from uavmesh.mission.world import METHANE_G_MOL, MissionWorld, build_world
+from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
 from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.world.sensors import GeoOrigin
@@ -152,6 +153,9 @@ class Mission:
                        loiter=SafeLoiter.for_preset(world.preset, c.loiter_roll_deg))
         if isinstance(planner, PlannerWorker):
             stack.callback(planner.close)
+            # The ground picture fits the wind in this process, each round: its first fit
+            # would import scikit-learn mid-mission (5 s under load, no plans meanwhile).
+            warm_up_wind_fit(world.preset.shape)
         planner.warm_up(world.prior)
         return planner
 
@@ -221,13 +225,15 @@ class Mission:
     def _lag_of(self, fleet: Fleet, loop: PlannerLoop, monitor: LinkMonitor,
                 clock: Any) -> Callable[[], float]:
         """Simulated seconds the mission is behind: the oldest sample still waiting on board
-        for its radio, a round the planner started late, or rows that reached the store
-        later than the radio explains (the emulator's and the ground's backlog)."""
+        for its radio, a round the planner started late or planning that outgrows its round
+        at this rate, or rows that reached the store later than the radio explains (the
+        emulator's and the ground's backlog)."""
         planner = planner_lag(lambda: loop.stats.late_rounds, self.config.round_s)
 
         def lag() -> float:
             now = clock.now()
-            return max([planner(), monitor.queueing(), *fleet.backlog_ages(now)])
+            return max([planner(), loop.overrun(), monitor.queueing(),
+                        *fleet.backlog_ages(now)])
 
         return lag
 

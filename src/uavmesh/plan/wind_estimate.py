@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavmesh.plan.sim import Measurement
 
-__all__ = ["fit_wind", "measurement_array", "wind_rmse"]
+__all__ = ["fit_wind", "measurement_array", "warm_up", "wind_rmse"]
 
 FloatArray = NDArray[np.float64]
 
@@ -97,6 +97,13 @@ def fit_wind(
     est[0] = pred[:, 0].reshape(shape)
     est[1] = pred[:, 1].reshape(shape)
     return est
+
+
+def warm_up(shape: tuple[int, int]) -> None:
+    """Fit once on two made-up points: the first fit imports scikit-learn and loads its
+    kernels (seconds on a loaded host, holding the GIL), which a real-time caller pays here,
+    before its clock starts, instead of in its first round."""
+    fit_wind(np.array([[1.0, 1.0, 0.1, 0.1], [5.0, 3.0, -0.1, 0.2]]), shape)
 
 
 def wind_rmse(estimate: ArrayLike, truth: ArrayLike) -> float:
