@@ -61,6 +61,16 @@ class DemoStats:
     crash_rate: float
 
 
+def _store(model: Any, obs: Any, next_obs: Any, action: np.ndarray, reward: float,
+           terminated: bool, truncated: bool) -> None:
+    """One transition into SAC's replay buffer, flagged as SB3's own collection flags it."""
+    model.replay_buffer.add(
+        _batched(obs), _batched(next_obs), action[None],
+        np.array([reward], dtype=np.float32), np.array([terminated or truncated]),
+        [{"TimeLimit.truncated": truncated and not terminated}],
+    )
+
+
 def _batched(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {key: np.asarray(value)[None] for key, value in obs.items()}
 
@@ -99,14 +109,7 @@ def collect_demonstrations(
             action = np.clip(np.array([policy.act(None, ctx)], dtype=np.float32), -1.0, 1.0)
             next_obs, reward, terminated, truncated, info = env.step(action)
             done = bool(terminated or truncated)
-            model.replay_buffer.add(  # type: ignore[union-attr]
-                _batched(obs),  # type: ignore[arg-type]
-                _batched(next_obs),  # type: ignore[arg-type]
-                action[None],
-                np.array([reward], dtype=np.float32),
-                np.array([done]),
-                [{"TimeLimit.truncated": bool(truncated and not terminated)}],
-            )
+            _store(model, obs, next_obs, action, float(reward), bool(terminated), bool(truncated))
             obs = next_obs
             total += float(reward)
             crashed = crashed or bool(info.get("crashed", False))
@@ -229,14 +232,7 @@ def student_rollouts(
             action = np.asarray(action, dtype=np.float32).reshape(1)
             next_obs, reward, terminated, truncated, info = env.step(action)
             done = bool(terminated or truncated)
-            model.replay_buffer.add(  # type: ignore[union-attr]
-                _batched(obs),  # type: ignore[arg-type]
-                _batched(next_obs),  # type: ignore[arg-type]
-                action[None],
-                np.array([reward], dtype=np.float32),
-                np.array([done]),
-                [{"TimeLimit.truncated": bool(truncated and not terminated)}],
-            )
+            _store(model, obs, next_obs, action, float(reward), bool(terminated), bool(truncated))
             obs = next_obs
             total += float(reward)
             crashed = crashed or bool(info.get("crashed", False))
