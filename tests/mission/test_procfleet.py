@@ -99,8 +99,8 @@ def test_a_mission_of_processes_runs_the_programs_of_hardware(
 ) -> None:
     out = tmp_path / "run"
     mission = _start(out, missions)
-    kids = _children(mission.pid)
-    commands = sorted(" ".join(c.split()[3:5]) for c in kids.values())
+    kids = _children(mission.pid)  # the programs, the planner's worker, multiprocessing's
+    commands = sorted(" ".join(c.split()[3:5]) for c in kids.values() if " -m uavmesh " in c)
     assert commands == ["mesh --dir", "uav --config", "uav --config"], kids
     mission.send_signal(signal.SIGINT)  # Ctrl-C
     code, err = _finish(mission)
@@ -110,6 +110,19 @@ def test_a_mission_of_processes_runs_the_programs_of_hardware(
     assert 0 < summary["mission_s"] < 600.0 and summary["plans"]["sent"] > 0
     assert all(u["packets"] > 0 for u in summary["per_uav"].values())
     assert (out / "report.md").exists() and _gone(list(kids))
+
+
+def test_a_mission_killed_outright_leaves_no_process_behind(
+    tmp_path: Path, missions: list[subprocess.Popen[bytes]]
+) -> None:
+    """SIGKILL gives the mission no time to stop its children: they die with it (the
+    planner's worker too, which would otherwise hold the mission's pipes open)."""
+    mission = _start(tmp_path / "run", missions)
+    kids = _children(mission.pid)
+    assert any("spawn_main" in cmd for cmd in kids.values()), kids  # the planner's worker
+    mission.kill()
+    mission.communicate(timeout=60)  # EOF on its pipes: no child holds them
+    assert _gone(list(kids))
 
 
 def test_a_killed_aircraft_ends_the_mission_with_its_report(

@@ -14,6 +14,7 @@ thread waits without the GIL. ``spawn``: the child shares nothing with the missi
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable
 from concurrent.futures import BrokenExecutor, ProcessPoolExecutor
 from pathlib import Path
@@ -24,6 +25,7 @@ from numpy.typing import NDArray
 
 from uavmesh.mission.config import ROUND_STEPS
 from uavmesh.mission.errors import MissionError
+from uavmesh.mission.lifetime import die_with_parent
 from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.presets import Preset
@@ -42,8 +44,9 @@ _planner: RoundPlanner | None = None
 
 
 def _start(preset: Preset, n_uavs: int, policy: str, seed: int, sac_dir: Path | None,
-           horizon: int, loiter: SafeLoiter | None) -> None:
+           horizon: int, loiter: SafeLoiter | None, parent: int) -> None:
     global _planner
+    die_with_parent(parent)  # a mission killed outright must not leave its planner running
     _planner = RoundPlanner(preset, n_uavs, policy, seed=seed, sac_dir=sac_dir,
                             horizon=horizon, loiter=loiter)
 
@@ -73,7 +76,7 @@ class PlannerWorker:
         """Plans cut by the geofence, per aircraft (as of the last round)."""
         self._pool = ProcessPoolExecutor(
             max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_start,
-            initargs=(preset, n_uavs, policy, seed, sac_dir, horizon, loiter))
+            initargs=(preset, n_uavs, policy, seed, sac_dir, horizon, loiter, os.getpid()))
 
     def warm_up(self, prior: FloatArray) -> None:
         """Start the worker and plan its throw-away round (see :meth:`RoundPlanner.warm_up`)."""

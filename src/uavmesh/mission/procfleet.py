@@ -38,6 +38,7 @@ from uavmesh.mission.fleet import (
     relay_position,
     write_node_configs,
 )
+from uavmesh.mission.lifetime import die_with_parent
 from uavmesh.mission.world import MissionWorld
 from uavmesh.sim import FlightState, Plan
 from uavmesh.sim.guard import GuardCounts
@@ -63,16 +64,6 @@ class _Port:
     @property
     def url(self) -> str:
         return f"emulator://{quote(self.port, safe='/')}"
-
-
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the mission's process dies (Linux), so none outlive it."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
 
 
 class ProcessFleet:
@@ -107,7 +98,7 @@ class ProcessFleet:
             child = subprocess.Popen(
                 [sys.executable, "-m", "uavmesh", *args], stdout=stdout, stderr=stderr,
                 stdin=subprocess.DEVNULL, start_new_session=True,  # Ctrl-C reaches the mission only
-                preexec_fn=_die_with_parent,
+                preexec_fn=die_with_parent,
             )
         except OSError as exc:
             raise MissionError(f"cannot start {name}: {exc}") from exc
