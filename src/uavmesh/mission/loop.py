@@ -223,9 +223,15 @@ class PlannerLoop:
     def _need(self) -> float:
         """Simulated seconds a plan needs before it starts: planning time and the radio's
         latency (a low quantile of the uplink's delays, capped)."""
-        latency = min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
-        rate = getattr(self.clock, "rate", self.config.speed)  # a paced clock's rate now
-        return self._plan_wall * rate + latency
+        return self._plan_wall * self._rate() + self._latency()
+
+    def _latency(self) -> float:
+        """The radio's latency (simulated s): a low quantile of the uplink's delays, capped."""
+        return min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
+
+    def _rate(self) -> float:
+        """Simulated seconds per wall second now (a paced clock's current rate)."""
+        return float(getattr(self.clock, "rate", self.config.speed))
 
     def _lead(self) -> float:
         """When to wake before a round starts: what it needs plus the uplink margin."""
@@ -239,9 +245,7 @@ class PlannerLoop:
         began = self._round_began
         if began is not None:
             wall = max(wall, time.perf_counter() - began)
-        latency = min(self.latency(), MAX_LATENCY_S) if self.latency is not None else 0.0
-        rate = getattr(self.clock, "rate", self.config.speed)
-        need = PLAN_HEADROOM * wall * rate + latency + self.config.uplink_lead_s
+        need = PLAN_HEADROOM * wall * self._rate() + self._latency() + self.config.uplink_lead_s
         return max(0.0, need - self.config.round_s)
 
     def _rounds(self) -> None:

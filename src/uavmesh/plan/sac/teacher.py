@@ -61,6 +61,16 @@ class DemoStats:
     crash_rate: float
 
 
+def _start_episode(env: Any, sim: Any, teacher: Any, episode_seed: int) -> tuple[
+        Any, LookaheadPolicy, PolicyContext]:
+    """Reset ``env`` on ``episode_seed`` and give the teacher a fresh planner for it."""
+    obs, _info = env.reset(seed=episode_seed)
+    policy = LookaheadPolicy(teacher)
+    ctx = PolicyContext(sim, 0, np.random.default_rng(episode_seed))
+    policy.reset(ctx)
+    return obs, policy, ctx
+
+
 def _store(model: Any, obs: Any, next_obs: Any, action: np.ndarray, reward: float,
            terminated: bool, truncated: bool) -> None:
     """One transition into SAC's replay buffer, flagged as SB3's own collection flags it."""
@@ -99,11 +109,8 @@ def collect_demonstrations(
         disable=not progress,
     )
     for episode in range(episodes):
-        episode_seed = TEACHER_SEED + 10_000 * seed + episode
-        obs, _info = env.reset(seed=episode_seed)
-        policy = LookaheadPolicy(teacher)
-        ctx = PolicyContext(sim, 0, np.random.default_rng(episode_seed))
-        policy.reset(ctx)
+        obs, policy, ctx = _start_episode(env, sim, teacher,
+                                          TEACHER_SEED + 10_000 * seed + episode)
         total, done, crashed = 0.0, False, False
         while not done:
             action = np.clip(np.array([policy.act(None, ctx)], dtype=np.float32), -1.0, 1.0)
@@ -217,11 +224,8 @@ def student_rollouts(
     bar = tqdm(total=episodes * sim.preset.n_steps, unit="step", desc="DAgger",
                dynamic_ncols=True, disable=not progress)
     for episode in range(episodes):
-        episode_seed = TEACHER_SEED + 10_000 * seed + 5_000 + episode
-        obs, _info = env.reset(seed=episode_seed)
-        policy = LookaheadPolicy(teacher)
-        ctx = PolicyContext(sim, 0, np.random.default_rng(episode_seed))
-        policy.reset(ctx)
+        obs, policy, ctx = _start_episode(env, sim, teacher,
+                                          TEACHER_SEED + 10_000 * seed + 5_000 + episode)
         total, done, crashed = 0.0, False, False
         while not done:
             policy.replan(sim, 0, sim.belief, ctx)
