@@ -4,6 +4,7 @@ planned from rows on a stand-in station, and the ``ground.toml`` a mission write
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
 import tomllib
 from collections.abc import Callable
@@ -20,6 +21,8 @@ from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.groundplan import StationPlanner, ground_document, plan_setup
 from uavmesh.mission.loop import PLAN_TOPIC
+from uavmesh.mission.planner import RoundPlanner
+from uavmesh.mission.planworker import PlannerWorker
 from uavmesh.mission.picture import FIX_TYPE
 from uavmesh.mission.tomlout import dumps
 from uavmesh.msgs import ROLL_PLAN_TYPE, load_typestore
@@ -81,6 +84,18 @@ def test_the_command_exits_2_naming_the_key(tmp_path: Path,
     assert "--plan runs on the live station" in capsys.readouterr().err
 
 
+def test_a_station_that_cannot_start_ends_the_planners_worker(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    area = "".join(f"{k} = {v}\n" for k, v in AREA.items())
+    path = tmp_path / "ground.toml"
+    path.write_text(f'[radio]\nport = "{tmp_path / "no-such-radio"}"\n[map]\n{area}'
+                    f'[plan]\nuavs = ["uav1"]\n[store]\ndb = "{tmp_path / "g.db"}"\n')
+    before = set(multiprocessing.active_children())
+    assert main(["ground", "--config", str(path), "--plan", "lawnmower"]) == 2
+    assert "radio.port" in capsys.readouterr().err
+    assert set(multiprocessing.active_children()) <= before  # the worker did not outlive it
+
+
 class FakeStation:
     """What the planner sees of a ground station: it subscribes, and it sends."""
 
@@ -114,6 +129,7 @@ def test_the_station_planner_plans_from_the_stations_rows() -> None:
     setup = plan_setup(config(), "lawnmower")
     assert setup is not None
     planner = StationPlanner(setup, load_typestore(), clock)
+    assert isinstance(planner.planner, PlannerWorker)  # the search never holds the radio's GIL
     station = FakeStation()
     planner.start(station)
     try:
@@ -137,6 +153,7 @@ def test_the_station_planner_plans_from_the_stations_rows() -> None:
     assert summary["rounds"] == 1 and summary["geofence_cuts"] == {"uav1": 0, "uav2": 0}
     assert planner.status_line() == "plan round 1 (late 0)"
     assert unix_to_gps(clock.now()) == pytest.approx(gps0)
+    assert not multiprocessing.active_children()  # stop() ended the worker
 
 
 def test_a_missions_ground_toml_runs_the_same_plan(tmp_path: Path) -> None:
@@ -157,9 +174,10 @@ def test_the_station_planner_shows_its_map_belief_and_plans_in_the_live_views() 
 
     gps0 = 1_400_000_000.0
     clock = ManualClock(gps_to_unix(gps0))
-    setup = plan_setup(config(), "lawnmower")
-    assert setup is not None
+    setup = plan_setup(config(plan={"uavs": ["uav1", "uav2"], "process": False}), "lawnmower")
+    assert setup is not None and not setup.process
     planner = StationPlanner(setup, load_typestore(), clock)
+    assert isinstance(planner.planner, RoundPlanner)  # plan.process = false: on the thread
     station, live = FakeStation(), LiveState()
     planner.start(station, live)
     try:

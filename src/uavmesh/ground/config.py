@@ -122,6 +122,9 @@ class PlanConfig(_Section):
     plan_copies: int = Field(default=2, ge=1, le=5)
     wind_noise: float = Field(default=0.02, ge=0.0)
     wind_points: int = Field(default=150, ge=10)
+    process: bool = True
+    """Plan in a worker process, so the search never holds the radio drivers' interpreter
+    (false: on the planner thread, as in tests)."""
 
     @field_validator("uavs")
     @classmethod

@@ -222,16 +222,30 @@ def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None,
     """
     import json
 
-    from uavmesh.ground.station import GroundStation
-
     config = _config(args)
     if config.radio is None:
         raise GroundConfigError("radio", "required key is missing (radio.port) for live mode")
     signer, typestore = _signer(config), _typestore(args, config)
-    task = task_factory(config, typestore) if task_factory is not None else None
     capture: Path | None = args.capture or config.capture.path
     if capture is not None:
         _check_writable(capture, "--capture" if args.capture else "capture.path")
+    task = task_factory(config, typestore) if task_factory is not None else None
+    try:
+        code = _run_station(args, config, signer, typestore, capture, task, views)
+    finally:
+        if task is not None:
+            task.stop()  # again, if the station never started: the planner's worker ends too
+    if task is not None:
+        print(json.dumps(task.summary()), flush=True)
+    return code
+
+
+def _run_station(args: argparse.Namespace, config: GroundConfig, signer: Any, typestore: Any,
+                 capture: Path | None, task: StationTask | None,
+                 views: Callable[[Store], AbstractContextManager[Any]] | None) -> int:
+    from uavmesh.ground.station import GroundStation
+
+    assert config.radio is not None  # checked by run_live
     with _open(config, args.db) as store, \
             closing(_open_radio(config.radio.url)) as transport, \
             GroundStation(
@@ -250,7 +264,6 @@ def run_live(args: argparse.Namespace, task_factory: TaskFactory | None = None,
             _status_loop(station, stop, quiet=args.quiet, extra=task.status_line)
         finally:
             task.stop()
-    print(json.dumps(task.summary()), flush=True)
     return 0
 
 

@@ -37,8 +37,10 @@ from uavmesh.mission.loop import LoopSettings, PlannerLoop, Uplink
 from uavmesh.mission.monitor import LinkMonitor
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundPlanner
+from uavmesh.mission.planworker import PlannerWorker
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.plan.presets import Preset
+from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
 from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import unix_to_gps
 from uavmesh.world.sensors import CELL_M, GeoOrigin
@@ -61,6 +63,8 @@ class PlanSetup:
     frame: GeoFrame
     settings: LoopSettings
     seed: int = 0
+    process: bool = True
+    """Plan in a :class:`~uavmesh.mission.planworker.PlannerWorker` (``plan.process``)."""
 
 
 def _map_preset(preset: Preset, area: MapConfig) -> Preset:
@@ -105,7 +109,7 @@ def plan_setup(config: GroundConfig, policy: str | None = None) -> PlanSetup | N
         plan_copies=plan.plan_copies, loiter_roll_deg=plan.loiter_roll_deg,
         wind_points=plan.wind_points, wind_noise=plan.wind_noise)
     return PlanSetup(chosen, tuple(plan.uavs), preset, GeoFrame(origin, area.cell_m), settings,
-                     plan.seed)
+                     plan.seed, plan.process)
 
 
 class StationPlanner:
@@ -121,15 +125,29 @@ class StationPlanner:
         self.clock = clock if clock is not None else SystemClock()
         preset = setup.preset
         self.prior = np.full(preset.shape, preset.confidence_low, dtype=np.float64)
-        self.planner = RoundPlanner(
-            preset, len(setup.hostnames), setup.policy, seed=setup.seed,
-            loiter=SafeLoiter.for_preset(preset, setup.settings.loiter_roll_deg))
-        self.planner.warm_up(self.prior)
+        self.planner = self._round_planner()
         self.monitor = LinkMonitor(setup.hostnames)
         self.loop: PlannerLoop | None = None
         self._subscriptions: list[Subscription] = []
         self._stopped = threading.Event()
         self._publishing: threading.Thread | None = None
+
+    def _round_planner(self) -> RoundPlanner | PlannerWorker:
+        """The round planner, warmed up: in a worker process unless ``plan.process`` is off
+        (the XBee drivers' threads would otherwise wait behind each round's search)."""
+        s = self.setup
+        kind = PlannerWorker if s.process else RoundPlanner
+        planner = kind(s.preset, len(s.hostnames), s.policy, seed=s.seed,
+                       loiter=SafeLoiter.for_preset(s.preset, s.settings.loiter_roll_deg))
+        if isinstance(planner, PlannerWorker):
+            warm_up_wind_fit(s.preset.shape)  # the picture fits the wind here, each round
+        try:
+            planner.warm_up(self.prior)
+        except BaseException:
+            if isinstance(planner, PlannerWorker):
+                planner.close()
+            raise
+        return planner
 
     def start(self, station: Uplink, live: Any = None) -> None:
         """Plan for the fleet on ``station`` from now on (the first round is a second away);
@@ -170,6 +188,8 @@ class StationPlanner:
         for sub in self._subscriptions:
             sub.close()
         self._subscriptions = []
+        if isinstance(self.planner, PlannerWorker):
+            self.planner.close()
 
     def status_line(self) -> str:
         if self.loop is None:
