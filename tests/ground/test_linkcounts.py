@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from uavmesh.ground.linkcounts import RECENT_DELAYS, LinkCounts
 from uavmesh.ground.schema import Row
@@ -44,3 +47,23 @@ def test_delay_quantiles_cover_only_the_recent_rows() -> None:
     p50, p95 = counts.delay_quantiles()
     assert p50 == pytest.approx(1.0)
     assert p95 == pytest.approx(1.5)
+
+
+@given(st.lists(st.floats(0.0, 1e4, allow_nan=False), min_size=1, max_size=2 * RECENT_DELAYS),
+       st.floats(0.0, 100.0))
+def test_a_delay_quantile_is_numpys_percentile_of_the_recent_delays(
+        delays: list[float], percent: float) -> None:
+    counts = LinkCounts()
+    for seq, delay in enumerate(delays):
+        counts.add(row("wind", seq, 1e4 + seq, delay))
+    recent = delays[-RECENT_DELAYS:]
+    assert counts.delay_quantile(percent) == pytest.approx(
+        float(np.percentile(recent, percent)), rel=1e-12, abs=1e-9)
+
+
+def test_a_new_row_moves_the_quantiles_read_before_it() -> None:
+    counts = LinkCounts()
+    counts.add(row("wind", 0, 10.0, 1.0))
+    assert counts.delay_quantile(50.0) == 1.0  # sorted once, read again below
+    counts.add(row("wind", 1, 11.0, 3.0))
+    assert counts.delay_quantiles() == (2.0, pytest.approx(2.9))

@@ -29,6 +29,9 @@ class LinkCounts:
     last_rx: float = -math.inf
     delays: deque[float] = field(default_factory=lambda: deque(maxlen=RECENT_DELAYS))
     trackers: dict[str, SeqTracker] = field(default_factory=dict)
+    _sorted: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """The recent delays sorted, while no row came since (quantiles are read several times a
+    second, per aircraft, by the pacer and the fleet table: one sort serves them all)."""
 
     def add(self, row: Row) -> None:
         tracker = self.trackers.get(row.topic)
@@ -38,6 +41,7 @@ class LinkCounts:
         self.packets += 1
         self.last_rx = max(self.last_rx, row.t_rx)
         self.delays.append(row.delay)
+        self._sorted = None
 
     @property
     def drops(self) -> int:
@@ -51,9 +55,20 @@ class LinkCounts:
     def recent_delays(self) -> np.ndarray:
         return np.fromiter(self.delays, dtype=np.float64, count=len(self.delays))
 
+    def delay_quantile(self, percent: float) -> float | None:
+        """The ``percent``-th percentile of the recent delays (numpy's default, linear
+        interpolation); None before any row."""
+        if not self.delays:
+            return None
+        if self._sorted is None:
+            self._sorted = np.sort(self.recent_delays())
+        ordered = self._sorted
+        at = percent / 100.0 * (ordered.size - 1)
+        below = min(int(at), ordered.size - 1)
+        above = min(below + 1, ordered.size - 1)
+        low, high = float(ordered[below]), float(ordered[above])
+        return low + (high - low) * (at - below)
+
     def delay_quantiles(self) -> tuple[float | None, float | None]:
         """Median and 95th percentile of the recent delays; (None, None) before any row."""
-        if not self.delays:
-            return None, None
-        q50, q95 = np.percentile(self.recent_delays(), [50, 95])
-        return float(q50), float(q95)
+        return self.delay_quantile(50.0), self.delay_quantile(95.0)

@@ -7,11 +7,10 @@ the pacer reads its latency and queueing signals.
 
 from __future__ import annotations
 
+import statistics
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import numpy as np
 
 from uavmesh.ground.linkcounts import LinkCounts
 from uavmesh.ground.schema import Row
@@ -51,19 +50,18 @@ class LinkMonitor:
         a low quantile of their recent row delays (the rest is queueing on board); 0 before
         any row."""
         with self._lock:
-            lows = [float(np.percentile(c.recent_delays(), quantile))
-                    for c in self._uavs.values() if c.delays]
-        return float(np.median(lows)) if lows else 0.0
+            lows = [c.delay_quantile(quantile) for c in self._uavs.values()]
+        known = [low for low in lows if low is not None]
+        return float(statistics.median(known)) if known else 0.0
 
     def queueing(self, recent: int = 20) -> float:
         """Simulated seconds the newest rows waited beyond the radio's latency, for the worst
         aircraft: the median of its last ``recent`` delays minus a low quantile of all it
         keeps (what piles up anywhere between sensor and store: the pacer's ground signal)."""
         with self._lock:
-            delays = [c.recent_delays() for c in self._uavs.values()
-                      if len(c.delays) >= recent]
-        return max((float(np.median(d[-recent:]) - np.percentile(d, 25.0)) for d in delays),
-                   default=0.0)
+            excess = [statistics.median(list(c.delays)[-recent:]) - (c.delay_quantile(25.0) or 0.0)
+                      for c in self._uavs.values() if len(c.delays) >= recent]
+        return float(max(excess, default=0.0))
 
     def snapshot(self) -> list[UavLink]:
         with self._lock:

@@ -64,12 +64,16 @@ log = logging.getLogger(__name__)
 PLUME_THRESHOLD_PPM = 1.0
 """The plume's area is where it exceeds this (the report compares true and estimated areas)."""
 SILENT_S = 5.0
+"""An aircraft not heard from for this long (simulated) shows as silent."""
 MIN_RATE = 0.5
+"""The slowest a paced mission runs (x0.5: the pipeline is then far behind anyway)."""
 START_RATE = 1.0
 """A paced mission starts at real time and speeds up while the machine keeps up (slow start:
 the start-up, with every radio registering at once, is the busiest moment)."""
-"""The slowest a paced mission runs (x0.5: the pipeline is then far behind anyway)."""
-"""An aircraft not heard from for this long (simulated) shows as silent."""
+VIEW_INTERVAL_S = 0.25
+"""Wall seconds between two looks of the views at the mission (the terminal's redraw rate):
+the fleet table's delay quantiles, computed every flight step, held the GIL 4 % of a 10-UAV
+mission."""
 
 
 @contextmanager
@@ -248,6 +252,7 @@ class Mission:
 
     def _fly(self, live: _Live) -> None:
         dt = self.config.dt
+        viewed = -math.inf
         while not self._stop.is_set():
             now = live.clock.now()
             if unix_to_gps(now) - live.gps0 >= self.config.duration_s:
@@ -260,9 +265,11 @@ class Mission:
             if self._fleet_error is not None:
                 log.error("the fleet failed (%s): ending the mission", self._fleet_error)
                 return
-            view_state = self._view_state(live, states)
-            self.view.show(view_state)
-            self._publish(view_state)
+            if time.monotonic() - viewed >= VIEW_INTERVAL_S:
+                viewed = time.monotonic()
+                view_state = self._view_state(live, states)
+                self.view.show(view_state)
+                self._publish(view_state)
             live.pacer.update()
             live.clock.sleep_until(now + dt, self._stop)
 

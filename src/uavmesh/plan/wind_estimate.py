@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -90,12 +91,29 @@ def fit_wind(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         gp.fit(arr[:, :2], arr[:, 2:4])
-    gx, gy = np.meshgrid(
-        np.arange(shape[0], dtype=np.float64), np.arange(shape[1], dtype=np.float64), indexing="ij"
-    )
-    pred = np.asarray(gp.predict(np.column_stack((gx.ravel(), gy.ravel()))), dtype=np.float64)
-    est[0] = pred[:, 0].reshape(shape)
-    est[1] = pred[:, 1].reshape(shape)
+    return grid_mean(gp, shape)
+
+
+def grid_mean(gp: Any, shape: tuple[int, int]) -> FloatArray:
+    """The fitted GP's posterior mean on every cell, ``(2, X, Y)``: what ``gp.predict`` gives
+    on the grid, computed through the RBF's separability.
+
+    The kernel between a cell and a training point factors into an x and a y part, and the
+    white noise adds nothing off the training inputs, so the mean on the grid is
+    ``C * Ex @ diag(alpha) @ Ey.T``: 150 x (X + Y) exponentials and one small product instead
+    of a kernel matrix of every cell (X * Y * 150 exponentials, ~100 ms of GIL per mission round
+    on a 100 x 50 map).
+    """
+    product = gp.kernel_.k1  # C * RBF (+ White, which is 0 between distinct inputs)
+    scale = float(product.k1.constant_value)
+    length = float(product.k2.length_scale)
+    points = np.asarray(gp.X_train_, dtype=np.float64)
+    alpha = np.asarray(gp.alpha_, dtype=np.float64)  # (n, 2): one column per component
+    ex = np.exp(-0.5 * ((np.arange(shape[0])[:, None] - points[None, :, 0]) / length) ** 2)
+    ey = np.exp(-0.5 * ((np.arange(shape[1])[:, None] - points[None, :, 1]) / length) ** 2)
+    est = np.empty((2, *shape))
+    for c in range(2):
+        est[c] = scale * (ex * alpha[None, :, c]) @ ey.T
     return est
 
 
