@@ -63,7 +63,11 @@ class _Pending:
 
 
 def _serial_port_class() -> type[Any]:
-    """digi-xbee's serial port, extended to report a lost port and serialise writes."""
+    """digi-xbee's serial port, extended to report a lost port, serialise writes and read
+    a plain API frame in three reads instead of one per byte."""
+    from digi.xbee.exception import TimeoutException
+    from digi.xbee.models.atcomm import SpecialByte
+    from digi.xbee.models.mode import OperatingMode
     from digi.xbee.serial import XBeeSerialPort
     from serial import SerialException
 
@@ -84,12 +88,33 @@ def _serial_port_class() -> type[Any]:
 
         def wait_for_frame(self, operating_mode: Any) -> Any:
             try:
+                if operating_mode == OperatingMode.API_MODE:
+                    return self._read_plain_frame()
                 return super().wait_for_frame(operating_mode)
             except (SerialException, OSError) as exc:
                 # digi-xbee would spin on a hung-up port; report it and idle until closed.
                 self._on_lost(self, exc)
                 time.sleep(0.05)
                 return None
+
+        def _read_plain_frame(self) -> bytearray | None:
+            """The next frame (delimiter, length, data, checksum) as digi-xbee's
+            ``wait_for_frame`` returns it, or None at a timeout or a stop request (the bytes
+            read so far are dropped, as there). digi-xbee reads every byte with its own
+            ``read(1)``: at the ground's few kB/s that held the GIL a fifth of a mission."""
+            self._is_reading = True
+            start = SpecialByte.HEADER_BYTE.value
+            try:
+                first = self.read_byte()
+                while first != start:
+                    if not self._is_reading:  # digi-xbee's stop request (quit_reading)
+                        return None
+                    first = self.read_byte()
+                length = self.read_bytes(2)
+                rest = self.read_bytes(int.from_bytes(length, "big") + 1)  # data, checksum
+            except TimeoutException:
+                return None
+            return bytearray((first,)) + length + rest
 
     return WatchedSerialPort
 
