@@ -135,6 +135,9 @@ def test_the_report_and_the_files(default: tuple[Mission, MissionResult]) -> Non
     assert summary["entropy_removed"] == pytest.approx(result.entropy_removed)
     assert summary["information_gain"] == pytest.approx(result.information_gain)
     assert "information gain" in report and summary["speed_achieved"] > 0
+    assert sum(summary["pace_causes"].values()) == summary["pace_slowdowns"]
+    assert set(summary["pace_causes"]) <= {"late rounds", "planning time", "ground queueing",
+                                           "on-board backlog"}
     assert summary["plans"]["sent"] >= summary["plans"]["applied"] > 0
     assert set(summary["per_uav"]) == set(UAVS)
     for key in ("wall_s", "wind_rmse", "entropy_measured"):

@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
+from uavmesh.mission.pace import LagSignals, PaceConfig, Pacer, planner_lag
 
 
 class FakeClock:
@@ -86,3 +86,22 @@ def test_a_slow_start_begins_at_the_initial_rate_and_grows() -> None:
     assert clock.rate == 1.0
     rates = [p.update() for _ in range(20)]
     assert rates[0] == pytest.approx(1.15) and rates[-1] == 5.0
+
+
+def test_each_slow_down_is_put_down_to_the_signal_that_lagged_most() -> None:
+    queueing = iter([2.0, 0.0, 0.0, 0.1] + [0.0] * 10)
+    backlog = iter([0.5, 3.0, 0.0, 0.9] + [0.0] * 10)
+    signals = LagSignals({"ground queueing": lambda: next(queueing),
+                          "on-board backlog": lambda: next(backlog)})
+    clock = FakeClock(10.0)
+    p = Pacer(clock, PaceConfig(max_rate=10.0, period_wall_s=0.0), signals)
+    rates = [p.update() for _ in range(4)]
+    assert rates[:2] == pytest.approx([6.0, 3.6])  # the larger signal decides each look
+    assert rates[2] > rates[1] and rates[3] < rates[2]
+    assert p.slowed == 3 and p.slowed_by == {"ground queueing": 1, "on-board backlog": 2}
+    assert [s.lag for s in p.history] == [2.0, 3.0, 0.0, 0.9]
+
+
+def test_no_signals_no_lag() -> None:
+    signals = LagSignals({})
+    assert signals() == 0.0 and signals.worst is None

@@ -11,13 +11,14 @@ congestion control does: cut hard, grow gently).
 
 from __future__ import annotations
 
+import collections
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
-__all__ = ["PaceConfig", "PaceSample", "Pacer", "planner_lag"]
+__all__ = ["LagSignals", "PaceConfig", "PaceSample", "Pacer", "planner_lag"]
 
 
 class RateClock(Protocol):
@@ -76,12 +77,27 @@ class PaceSample:
     lag: float
 
 
+class LagSignals:
+    """Named lag signals (simulated seconds behind each); calling it gives the largest and
+    remembers which one it was (:attr:`worst`), so a slow-down can be put down to its cause."""
+
+    def __init__(self, signals: Mapping[str, Callable[[], float]]) -> None:
+        self.signals = dict(signals)
+        self.worst: str | None = None
+
+    def __call__(self) -> float:
+        values = {name: signal() for name, signal in self.signals.items()}
+        self.worst = max(values, key=values.__getitem__, default=None)
+        return values[self.worst] if self.worst is not None else 0.0
+
+
 @dataclass
 class Pacer:
     """Adjusts ``clock``'s rate from ``lag()`` (seconds behind; the largest of the signals).
 
     Call :meth:`update` often (the mission's flight loop does); it acts at most every
-    ``period_wall_s``. ``slowed`` counts the times it had to slow down.
+    ``period_wall_s``. ``slowed`` counts the times it had to slow down; with
+    :class:`LagSignals` as ``lag``, ``slowed_by`` counts them per signal.
     """
 
     clock: RateClock
@@ -89,6 +105,7 @@ class Pacer:
     lag: Callable[[], float]
     history: list[PaceSample] = field(default_factory=list)
     slowed: int = 0
+    slowed_by: collections.Counter[str] = field(default_factory=collections.Counter)
     _wall0: float = 0.0
     _sim0: float | None = None
     _last: float = float("-inf")
@@ -110,7 +127,9 @@ class Pacer:
             lag = self.lag()
             rate = self._next_rate(self.clock.rate, lag)
             if rate != self.clock.rate:
-                self.slowed += int(rate < self.clock.rate)
+                if rate < self.clock.rate:
+                    self.slowed += 1
+                    self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
                 self.clock.set_rate(rate)
             self.history.append(PaceSample(wall - self._wall0, self.clock.now() - self._sim0,
                                            rate, lag))

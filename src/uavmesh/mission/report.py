@@ -252,6 +252,12 @@ def _speed(value: float | None) -> str:
     return "-" if value is None else f"{value:.2g}"
 
 
+def _causes(causes: dict[str, int]) -> str:
+    """``; by ground queueing 5, late rounds 1`` (most first), or nothing without any."""
+    ranked = sorted(causes.items(), key=lambda item: (-item[1], item[0]))
+    return "; by " + ", ".join(f"{name} {n}" for name, n in ranked) if ranked else ""
+
+
 def _headline(result: MissionResult) -> list[str]:
     c = result.config
     rmse = "-" if result.wind_rmse is None else f"{result.wind_rmse:.3f} cells/s"
@@ -259,7 +265,7 @@ def _headline(result: MissionResult) -> list[str]:
         f"# Mission report: {c.uavs} UAVs, {c.policy}, {c.duration_s:.0f} s", "",
         f"- preset `{c.preset}`, seed {c.seed}, speed at most x{c.speed:g}, achieved"
         f" x{_speed(result.speed_achieved)} ({result.pace_slowdowns} slow-downs: the clock"
-        " slows when the machine falls behind)"
+        f" slows when the machine falls behind{_causes(result.pace_causes)})"
         f" ({'with' if c.relay else 'no'} relay, ground station {c.ground_distance_m:.0f} m"
         " south of the map)",
         f"- mission time flown: {result.mission_s:.1f} s in {result.wall_s:.1f} s of wall time"

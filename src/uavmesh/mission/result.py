@@ -91,6 +91,8 @@ class MissionResult:
     """Simulated seconds flown per wall second (the paced clock's average)."""
     pace_slowdowns: int = 0
     """Times the mission slowed its clock because the pipeline fell behind."""
+    pace_causes: dict[str, int] = field(default_factory=dict)
+    """The slow-downs by the lag signal that caused them (``ground queueing``, ...)."""
     fleet_error: str | None = None
     """Why the fleet ended the mission early (a child process of ``--processes`` exited)."""
 
@@ -106,6 +108,7 @@ class MissionResult:
             "uavs": c.uavs, "duration": c.duration_s, "mission_s": self.mission_s,
             "policy": c.policy, "preset": c.preset, "seed": c.seed, "speed": c.speed,
             "speed_achieved": _finite(self.speed_achieved), "pace_slowdowns": self.pace_slowdowns,
+            "pace_causes": dict(self.pace_causes),
             "relay": c.relay, "wall_s": self.wall_s, "entropy_removed": self.entropy_removed,
             "entropy_measured": self.entropy_measured,
             "information_gain": self.information_gain,

@@ -23,7 +23,7 @@ import math
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +40,7 @@ from uavmesh.mission.groundplan import ground_document
 from uavmesh.mission.live import LivePublisher
 from uavmesh.mission.loop import LoopSettings, PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
-from uavmesh.mission.pace import PaceConfig, Pacer, planner_lag
+from uavmesh.mission.pace import LagSignals, PaceConfig, Pacer, planner_lag
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundPlanner, RoundPlanning
 from uavmesh.mission.planworker import PlannerWorker
@@ -227,19 +227,17 @@ class Mission:
                           initial_rate=min(c.speed, START_RATE))
 
     def _lag_of(self, fleet: Fleet, loop: PlannerLoop, monitor: LinkMonitor,
-                clock: Any) -> Callable[[], float]:
+                clock: Any) -> LagSignals:
         """Simulated seconds the mission is behind: the oldest sample still waiting on board
         for its radio, a round the planner started late or planning that outgrows its round
         at this rate, or rows that reached the store later than the radio explains (the
         emulator's and the ground's backlog)."""
-        planner = planner_lag(lambda: loop.stats.late_rounds, self.config.round_s)
-
-        def lag() -> float:
-            now = clock.now()
-            return max([planner(), loop.overrun(), monitor.queueing(),
-                        *fleet.backlog_ages(now)])
-
-        return lag
+        return LagSignals({
+            "late rounds": planner_lag(lambda: loop.stats.late_rounds, self.config.round_s),
+            "planning time": loop.overrun,
+            "ground queueing": monitor.queueing,
+            "on-board backlog": lambda: max(fleet.backlog_ages(clock.now()), default=0.0),
+        })
 
     def _write_configs(self, fleet: Fleet) -> None:
         directory = self.config.out_dir / "config"
@@ -312,6 +310,7 @@ class Mission:
             counters=dict(vars(picture.counters)), interrupted=interrupted,
             planner_error=None if live.loop.error is None else str(live.loop.error),
             speed_achieved=live.pacer.achieved(), pace_slowdowns=live.pacer.slowed,
+            pace_causes=dict(live.pacer.slowed_by),
             fleet_error=self._fleet_error,
         )
         result.warnings = keep_up_warnings(result.uavs, self.config.speed)
