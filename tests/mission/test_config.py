@@ -133,3 +133,10 @@ def test_speed_max_and_fixed_speed_reach_the_config(tmp_path: Path) -> None:
     assert build_config(parser.parse_args(["mission"]), tmp_path / "o2").paced
     with pytest.raises(SystemExit):
         parser.parse_args(["mission", "--speed", "fast"])
+
+
+def test_the_speed_cap_is_named_as_the_operator_gave_it() -> None:
+    from uavmesh.mission.config import MAX_SPEED, speed_label
+
+    assert speed_label(5.0) == "x5" and speed_label(1.0) == "x1"
+    assert speed_label(MAX_SPEED) == "--speed max"  # not "x100", a number nobody typed

@@ -16,7 +16,7 @@ from uavmesh.plan.aircraft import MAX_ROLL_DEG
 from uavmesh.plan.registry import DEFAULT_MISSION_POLICY
 from uavmesh.uav.config import DEFAULT_ORIGIN
 
-__all__ = ["MAX_SPEED", "MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode"]
+__all__ = ["MAX_SPEED", "MAX_UAVS", "ROUND_STEPS", "MissionConfig", "ViewMode", "speed_label"]
 
 ViewMode = Literal["auto", "tty", "plain", "off"]
 
@@ -25,6 +25,11 @@ ROUND_STEPS = 10
 MAX_UAVS = 16
 MAX_SPEED = 100.0
 """The fastest a mission may run (``--speed max``: as fast as the machine keeps up)."""
+
+
+def speed_label(speed: float) -> str:
+    """``x5`` for a cap of 5, ``--speed max`` for the fastest (as fast as it keeps up)."""
+    return "--speed max" if speed >= MAX_SPEED else f"x{speed:g}"
 
 
 def _positive(name: str, value: float) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmesh.ground.stats import LinkStats
+from uavmesh.mission.config import speed_label
 from uavmesh.mission.loop import HistoryPoint
 from uavmesh.mission.plume_fit import PlumeEstimate
 from uavmesh.mission.result import MissionResult
@@ -252,6 +253,11 @@ def _speed(value: float | None) -> str:
     return "-" if value is None else f"{value:.2g}"
 
 
+def _cap(speed: float) -> str:
+    label = speed_label(speed)
+    return f"at most {label}" if label.startswith("x") else f"as fast as it keeps up ({label})"
+
+
 def _causes(causes: dict[str, int]) -> str:
     """``; by ground queueing 5, late rounds 1`` (most first), or nothing without any."""
     ranked = sorted(causes.items(), key=lambda item: (-item[1], item[0]))
@@ -263,7 +269,7 @@ def _headline(result: MissionResult) -> list[str]:
     rmse = "-" if result.wind_rmse is None else f"{result.wind_rmse:.3f} cells/s"
     lines = [
         f"# Mission report: {c.uavs} UAVs, {c.policy}, {c.duration_s:.0f} s", "",
-        f"- preset `{c.preset}`, seed {c.seed}, speed at most x{c.speed:g}, achieved"
+        f"- preset `{c.preset}`, seed {c.seed}, speed {_cap(c.speed)}, achieved"
         f" x{_speed(result.speed_achieved)} ({result.pace_slowdowns} slow-downs: the clock"
         f" slows when the machine falls behind{_causes(result.pace_causes)})"
         f" ({'with' if c.relay else 'no'} relay, ground station {c.ground_distance_m:.0f} m"

@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from uavmesh.mission.config import MissionConfig
+from uavmesh.mission.config import MissionConfig, speed_label
 from uavmesh.mission.fleet import ReceivedPlan
 from uavmesh.plan.aircraft import MAX_ROLL
 from uavmesh.sim import FlightState
@@ -138,12 +138,12 @@ def keep_up_warnings(uavs: Sequence[UavSummary], speed: float) -> list[str]:
     out = []
     medians = [u.delay_median for u in uavs if u.delay_median is not None]
     if medians and sorted(medians)[len(medians) // 2] > SLOW_DELAY_S:
-        out.append(f"median uplink delay above {SLOW_DELAY_S:g} s at x{speed:g}: the mesh could"
-                   " not keep up (queues on board); try a lower --speed")
+        out.append(f"median uplink delay above {SLOW_DELAY_S:g} s at {speed_label(speed)}: the"
+                   " mesh could not keep up (queues on board); try a lower --speed")
     received = sum(u.plans_received or 0 for u in uavs)
     late = sum(u.plans_late or 0 for u in uavs)
     if received and late / received > LATE_FRACTION:
-        out.append(f"{late} of {received} plans arrived after their start at x{speed:g};"
+        out.append(f"{late} of {received} plans arrived after their start at {speed_label(speed)};"
                    " try a lower --speed")
     return out
 
