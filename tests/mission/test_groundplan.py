@@ -21,9 +21,9 @@ from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.groundplan import StationPlanner, ground_document, plan_setup
 from uavmesh.mission.loop import PLAN_TOPIC
+from uavmesh.mission.picture import FIX_TYPE
 from uavmesh.mission.planner import RoundPlanner
 from uavmesh.mission.planworker import PlannerWorker
-from uavmesh.mission.picture import FIX_TYPE
 from uavmesh.mission.tomlout import dumps
 from uavmesh.msgs import ROLL_PLAN_TYPE, load_typestore
 from uavmesh.timescale import gps_to_unix, unix_to_gps

@@ -136,6 +136,8 @@ def test_the_report_and_the_files(default: tuple[Mission, MissionResult]) -> Non
     assert summary["information_gain"] == pytest.approx(result.information_gain)
     assert "information gain" in report and summary["speed_achieved"] > 0
     assert sum(summary["pace_causes"].values()) == summary["pace_slowdowns"]
+    walls = summary["round_wall_s"]
+    assert 0 < walls["median"] <= walls["max"] and "ms of wall time (median)" in report
     assert set(summary["pace_causes"]) <= {"late rounds", "planning time", "ground queueing",
                                            "on-board backlog"}
     assert summary["plans"]["sent"] >= summary["plans"]["applied"] > 0

@@ -253,6 +253,13 @@ def _speed(value: float | None) -> str:
     return "-" if value is None else f"{value:.2g}"
 
 
+def _round_walls(walls: tuple[float, float] | None) -> str:
+    if walls is None:
+        return ""
+    median, most = (1e3 * w for w in walls)
+    return f"; each took {median:.0f} ms of wall time (median), at most {most:.0f} ms"
+
+
 def _cap(speed: float) -> str:
     label = speed_label(speed)
     return f"at most {label}" if label.startswith("x") else f"as fast as it keeps up ({label})"
@@ -283,7 +290,7 @@ def _headline(result: MissionResult) -> list[str]:
         f"- **wind RMSE: {rmse}** (GP estimate from {result.wind_measurements} received winds"
         " against the true field)",
         f"- planning rounds: {result.rounds} ({result.late_rounds} started late: the planner"
-        " woke too late for them)",
+        f" woke too late for them){_round_walls(result.round_wall_s)}",
     ]
     if result.plume:
         p = result.plume

@@ -93,6 +93,8 @@ class MissionResult:
     """Times the mission slowed its clock because the pipeline fell behind."""
     pace_causes: dict[str, int] = field(default_factory=dict)
     """The slow-downs by the lag signal that caused them (``ground queueing``, ...)."""
+    round_wall_s: tuple[float, float] | None = None
+    """Wall seconds a planning round took (refresh, plan, send): median and maximum."""
     fleet_error: str | None = None
     """Why the fleet ended the mission early (a child process of ``--processes`` exited)."""
 
@@ -114,6 +116,8 @@ class MissionResult:
             "information_gain": self.information_gain,
             "wind_rmse": _finite(self.wind_rmse), "wind_measurements": self.wind_measurements,
             "rounds": self.rounds, "late_rounds": self.late_rounds,
+            "round_wall_s": None if self.round_wall_s is None else
+            {"median": self.round_wall_s[0], "max": self.round_wall_s[1]},
             "plans": {"sent": sent, "applied": sum(received) if received else None},
             "plume": self.plume, "counters": self.counters,
             "per_uav": {u.uav: {k: _finite(v) for k, v in asdict(u).items() if k != "uav"}

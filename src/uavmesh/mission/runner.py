@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import statistics
 import tempfile
 import threading
 import time
@@ -82,6 +83,10 @@ def _single_threaded_blas() -> Iterator[None]:
 
     with threadpool_limits(limits=1):
         yield
+
+
+def _median_max(values: list[float]) -> tuple[float, float] | None:
+    return (statistics.median(values), max(values)) if values else None
 
 
 Fleet = EmulatedFleet | ProcessFleet
@@ -306,6 +311,7 @@ class Mission:
             information_gain=picture.information_gain(),
             wind_rmse=rmse, wind_measurements=len(picture.winds),
             rounds=live.loop.stats.rounds, late_rounds=live.loop.stats.late_rounds,
+            round_wall_s=_median_max([r.wall_s for r in live.loop.rounds]),
             uavs=self._uav_summaries(live, end, links), plume=_plume_summary(plume, world),
             counters=dict(vars(picture.counters)), interrupted=interrupted,
             planner_error=None if live.loop.error is None else str(live.loop.error),
