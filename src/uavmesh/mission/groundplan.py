@@ -37,10 +37,9 @@ from uavmesh.mission.loop import LoopSettings, PlannerLoop, Uplink
 from uavmesh.mission.monitor import LinkMonitor
 from uavmesh.mission.picture import GroundPicture
 from uavmesh.mission.planner import RoundPlanner
-from uavmesh.mission.planworker import PlannerWorker
+from uavmesh.mission.planworker import PlannerWorker, open_round_planner
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.plan.presets import Preset
-from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
 from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import unix_to_gps
 from uavmesh.world.sensors import CELL_M, GeoOrigin
@@ -133,21 +132,12 @@ class StationPlanner:
         self._publishing: threading.Thread | None = None
 
     def _round_planner(self) -> RoundPlanner | PlannerWorker:
-        """The round planner, warmed up: in a worker process unless ``plan.process`` is off
-        (the XBee drivers' threads would otherwise wait behind each round's search)."""
+        """In a worker process unless ``plan.process`` is off (the XBee drivers' threads
+        would otherwise wait behind each round's search)."""
         s = self.setup
-        kind = PlannerWorker if s.process else RoundPlanner
-        planner = kind(s.preset, len(s.hostnames), s.policy, seed=s.seed,
-                       loiter=SafeLoiter.for_preset(s.preset, s.settings.loiter_roll_deg))
-        if isinstance(planner, PlannerWorker):
-            warm_up_wind_fit(s.preset.shape)  # the picture fits the wind here, each round
-        try:
-            planner.warm_up(self.prior)
-        except BaseException:
-            if isinstance(planner, PlannerWorker):
-                planner.close()
-            raise
-        return planner
+        return open_round_planner(
+            s.preset, len(s.hostnames), s.policy, self.prior, process=s.process, seed=s.seed,
+            loiter=SafeLoiter.for_preset(s.preset, s.settings.loiter_roll_deg))
 
     def start(self, station: Uplink, live: Any = None) -> None:
         """Plan for the fleet on ``station`` from now on (the first round is a second away);

@@ -29,9 +29,10 @@ from uavmesh.mission.lifetime import die_with_parent
 from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.presets import Preset
+from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
 from uavmesh.sim.failsafe import SafeLoiter
 
-__all__ = ["PlannerWorker"]
+__all__ = ["PlannerWorker", "open_round_planner"]
 
 FloatArray = NDArray[np.float64]
 Plans = list[tuple[float, ...] | None]
@@ -104,3 +105,26 @@ class PlannerWorker:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def open_round_planner(preset: Preset, n_uavs: int, policy: str, prior: FloatArray, *,
+                       process: bool, seed: int = 0, sac_dir: Path | None = None,
+                       loiter: SafeLoiter | None = None) -> RoundPlanner | PlannerWorker:
+    """The round planner, warmed up on ``prior``: in a worker process with ``process`` (then
+    :meth:`PlannerWorker.close` it when done), else on the caller's planner thread.
+
+    With a worker, this process still fits the wind each round (the ground picture does):
+    that fit is warmed up here too, as its first call imports scikit-learn (seconds under
+    load, no plans meanwhile).
+    """
+    kind = PlannerWorker if process else RoundPlanner
+    planner = kind(preset, n_uavs, policy, seed=seed, sac_dir=sac_dir, loiter=loiter)
+    try:
+        if isinstance(planner, PlannerWorker):
+            warm_up_wind_fit(preset.shape)
+        planner.warm_up(prior)
+    except BaseException:
+        if isinstance(planner, PlannerWorker):
+            planner.close()
+        raise
+    return planner

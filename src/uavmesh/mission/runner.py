@@ -43,8 +43,8 @@ from uavmesh.mission.loop import LoopSettings, PlannerLoop
 from uavmesh.mission.monitor import LinkMonitor, UavLink
 from uavmesh.mission.pace import LagSignals, PaceConfig, Pacer, planner_lag
 from uavmesh.mission.picture import GroundPicture
-from uavmesh.mission.planner import RoundPlanner, RoundPlanning
-from uavmesh.mission.planworker import PlannerWorker
+from uavmesh.mission.planner import RoundPlanning
+from uavmesh.mission.planworker import PlannerWorker, open_round_planner
 from uavmesh.mission.plume_fit import PlumeEstimate, fit_plume
 from uavmesh.mission.procfleet import ProcessFleet
 from uavmesh.mission.report import ReportData, write_report
@@ -53,7 +53,6 @@ from uavmesh.mission.tomlout import dumps
 from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.view import FleetLine, LiveView, ViewState
 from uavmesh.mission.world import METHANE_G_MOL, MissionWorld, build_world
-from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
 from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.world.sensors import GeoOrigin
@@ -157,15 +156,12 @@ class Mission:
     def _planner(self, world: MissionWorld, stack: ExitStack) -> RoundPlanning:
         """The round planner, warmed up: in a worker process unless ``plan_process`` is off."""
         c = self.config
-        kind = PlannerWorker if c.plan_process else RoundPlanner
-        planner = kind(world.preset, c.uavs, c.policy, seed=c.seed, sac_dir=c.sac_policy_dir,
-                       loiter=SafeLoiter.for_preset(world.preset, c.loiter_roll_deg))
+        planner = open_round_planner(
+            world.preset, c.uavs, c.policy, world.prior, process=c.plan_process, seed=c.seed,
+            sac_dir=c.sac_policy_dir, loiter=SafeLoiter.for_preset(world.preset,
+                                                                   c.loiter_roll_deg))
         if isinstance(planner, PlannerWorker):
             stack.callback(planner.close)
-            # The ground picture fits the wind in this process, each round: its first fit
-            # would import scikit-learn mid-mission (5 s under load, no plans meanwhile).
-            warm_up_wind_fit(world.preset.shape)
-        planner.warm_up(world.prior)
         return planner
 
     def _with_fleet(self, fleet: Fleet, world: MissionWorld, typestore: Any,
