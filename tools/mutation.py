@@ -123,6 +123,10 @@ GROUPS: dict[str, Group] = {
         (
             "tests/ground/test_store.py",
             "tests/ground/store",
+            # Ingest without threads first (mutmut runs the fastest covering tests first): the
+            # live station's tests then judge only what these miss, as a live writer retries a
+            # failing store until close gives up (30 s), which a mutant pays as a timeout.
+            "tests/ground/test_ingest.py",
             "tests/ground/test_station.py",
             # The same suite on PostgreSQL starts a server (initdb, ~10 s) in every mutant's
             # session; ground/store/postgres.py is not mutated, the SQL it shares is (SQLite).

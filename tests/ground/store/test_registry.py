@@ -91,3 +91,19 @@ def test_a_password_in_a_server_url_is_seen_and_redacted() -> None:
     assert parse_url("postgresql://me@host/db?password=x").has_password
     assert not parse_url("postgresql://me@host/db").has_password
     assert not parse_url("sqlite:///a.sqlite").has_password
+
+
+def test_an_unregistered_scheme_is_unknown_again(tmp_path: Path) -> None:
+    register_backend(FAKE, Backend(FAKE, "nowhere:nothing", file_based=True))
+    unregister_backend(FAKE)
+    assert FAKE not in known_schemes()
+    with pytest.raises(StoreUrlError, match="unknown store scheme"):
+        open_store(f"{FAKE}:///{tmp_path}/x.db")
+    unregister_backend(FAKE)  # forgetting an unknown scheme is no error
+
+
+def test_the_known_schemes_are_listed_in_the_message() -> None:
+    with pytest.raises(StoreUrlError) as error:
+        open_store("mysql://x")
+    assert str(error.value) == ("'mysql://x': unknown store scheme 'mysql' (known: postgres://,"
+                                " postgresql://, sqlite://)")
