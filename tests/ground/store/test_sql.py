@@ -11,6 +11,7 @@ from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground import Row, Sample, open_store
 from uavmesh.ground.errors import StoreError
 from uavmesh.ground.store import Store
+from uavmesh.ground.store.sql import _where
 
 from ..helpers import pth_sample
 
@@ -93,3 +94,9 @@ def test_tables_another_writer_created_are_read(store_url: str, pth: Layout,
         assert [(r.topic, r.seq) for r in reader.query()] == [("pth", 0), ("gas", 3)]
         (stream,) = [s for s in reader.streams() if s.topic == "gas"]
         assert reader.table_spec(stream.table).type == "environ_msgs/msg/Gas"
+
+
+def test_filters_speak_each_backends_placeholder() -> None:
+    assert _where([("uav = ?", "a"), ("t >= ?", None), ("t <= ?", 2.0)], "%s") == (
+        " WHERE uav = %s AND t <= %s", ["a", 2.0])
+    assert _where([("uav = ?", None)], "?") == ("", [])

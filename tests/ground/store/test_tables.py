@@ -48,3 +48,18 @@ def test_every_uint64_edge_round_trips(store: Store, all_types: Layout) -> None:
                         (*values[:u64], value, *values[u64 + 1:]))
                  for i, value in enumerate(U64_EDGES)])
     assert [r.fields["u64"] for r in store.query()] == list(U64_EDGES)
+
+
+def test_table_names_are_the_documented_ones(pth: Layout) -> None:
+    # Stored in ``layouts`` and checked against the type on every open: a store's format.
+    assert TableSpec.for_layout(pth).table == f"environ_msgs_msg_Pth_{pth.digest_hex}"
+    long_type = "pkg_" + "x" * 60 + "/msg/T"
+    assert TableSpec.build(long_type, "0a1b2c3d", [], []).table == long_type[:50] + "_0a1b2c3d"
+
+
+def test_a_field_is_its_own_column_up_to_63_bytes() -> None:
+    fits, too_long = "a" * 63, "b" * 64
+    spec = TableSpec.build("x/msg/M", "00", [fits, too_long, "t"], ["d", "d", "d"])
+    assert spec.columns[0] == fits
+    assert len(spec.columns[1].encode()) == 63 and spec.columns[1].startswith("b" * 54 + "~")
+    assert spec.columns[2] not in ("t", fits, spec.columns[1])
