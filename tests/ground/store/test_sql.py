@@ -1,8 +1,12 @@
-"""The SQL store's reads beyond ``query``: latest rows, replay marks, series, one stream's rows,
-table layouts, and another process's tables (every test on SQLite and PostgreSQL)."""
+"""The SQL store beyond the store suite: latest rows, replay marks, series, one stream's rows,
+table layouts and another writer's tables (on SQLite and PostgreSQL); the ``layouts`` table as
+stored, and failures (on SQLite)."""
 
 from __future__ import annotations
 
+import json
+import sqlite3
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -12,6 +16,7 @@ from uavmesh.ground import Row, Sample, open_store
 from uavmesh.ground.errors import StoreError
 from uavmesh.ground.store import Store
 from uavmesh.ground.store.sql import _where
+from uavmesh.ground.store.tables import TableSpec
 
 from ..helpers import pth_sample
 
@@ -40,7 +45,7 @@ def test_latest_rows_are_whole_and_filtered(store: Store, pth: Layout) -> None:
 def test_replay_marks_are_the_newest_t_then_seq_per_source_and_code(store: Store,
                                                                     pth: Layout) -> None:
     a, b = "0013A20040000001", "0013A20040000002"
-    store.write([marked(pth_sample(pth, 7, 10.0), a, 4), marked(pth_sample(pth, 8, 12.0), a, 4),
+    store.write([marked(pth_sample(pth, 8, 12.0), a, 4), marked(pth_sample(pth, 7, 10.0), a, 4),
                  marked(pth_sample(pth, 1, 11.0), a, 5), pth_sample(pth, 9, 50.0)])  # no src
     store.write([marked(pth_sample(pth, 6, 9.0), a, 4),  # older: the mark stays
                  marked(pth_sample(pth, 3, 11.0), a, 5),  # same time, higher seq: newer
@@ -100,3 +105,51 @@ def test_filters_speak_each_backends_placeholder() -> None:
     assert _where([("uav = ?", "a"), ("t >= ?", None), ("t <= ?", 2.0)], "%s") == (
         " WHERE uav = %s AND t <= %s", ["a", 2.0])
     assert _where([("uav = ?", None)], "?") == ("", [])
+
+
+def test_latest_follows_the_later_sample_at_one_time_and_a_new_type(
+    store: Store, pth: Layout, typestore: Any
+) -> None:
+    # One batch or two, at equal sample times the later sample is the latest.
+    store.write([pth_sample(pth, 5, 10.0), pth_sample(pth, 6, 10.0),
+                 pth_sample(pth, 1, 1.0, uav="uav2")])
+    assert [(r.uav, r.seq) for r in store.latest()] == [("uav1", 6), ("uav2", 1)]
+    store.write([pth_sample(pth, 7, 10.0)])
+    assert store.latest(uav="uav1")[0].seq == 7
+    gas = compile_layout(typestore, "environ_msgs/msg/Gas")
+    store.write([Sample(gas, "uav1", "pth", 11.0, 11.5, 8, (1, 0.5))])  # the topic's new type
+    (row,) = store.latest(uav="uav1")
+    assert (row.type, row.seq, row.fields) == ("environ_msgs/msg/Gas", 8,
+                                               {"sensor_id": 1, "ppm": 0.5})
+
+
+def test_a_table_holding_other_fields_is_refused(tmp_path: Path, pth: Layout) -> None:
+    path = tmp_path / "forged.sqlite"
+    with open_store(f"sqlite:///{path}") as store:
+        store.write([pth_sample(pth, 0, 1.0)])
+    spec = TableSpec.for_layout(pth)
+    other = ["x" + name for name in pth.fields]  # the same codes, other fields
+    with sqlite3.connect(path) as conn:
+        conn.execute("UPDATE layouts SET fields = ?, columns = ? WHERE table_name = ?",
+                     (json.dumps(other), json.dumps(other), spec.table))
+    with open_store(f"sqlite:///{path}") as store, pytest.raises(
+        StoreError, match=r"holds other fields than layout .* \(a 4-byte digest collision\?\)$"
+    ):
+        store.write([pth_sample(pth, 1, 2.0)])
+
+
+def test_layouts_record_each_tables_column_names(tmp_path: Path, pth: Layout) -> None:
+    path = tmp_path / "store.sqlite"
+    with open_store(f"sqlite:///{path}") as store:
+        store.write([pth_sample(pth, 0, 1.0)])
+    with sqlite3.connect(path) as conn:
+        rows = conn.execute("SELECT table_name, fields, columns FROM layouts").fetchall()
+    assert [(t, json.loads(f), json.loads(c)) for t, f, c in rows] == [
+        (TableSpec.for_layout(pth).table, list(pth.fields), list(pth.fields))]
+
+
+def test_a_failed_read_is_a_store_error(tmp_path: Path) -> None:
+    store = open_store(f"sqlite:///{tmp_path / 'closed.sqlite'}")
+    store.close()
+    with pytest.raises(StoreError, match=r"closed.sqlite: read failed: "):
+        store.query()

@@ -10,7 +10,7 @@ import pytest
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground import Sample
 from uavmesh.ground.store import Store
-from uavmesh.ground.store.tables import TableSpec, wrap_u64
+from uavmesh.ground.store.tables import TableSpec, quote, wrap_u64
 from uavmesh.msgs import load_typestore
 
 from ..helpers import write_msg_dir
@@ -63,3 +63,17 @@ def test_a_field_is_its_own_column_up_to_63_bytes() -> None:
     assert spec.columns[0] == fits
     assert len(spec.columns[1].encode()) == 63 and spec.columns[1].startswith("b" * 54 + "~")
     assert spec.columns[2] not in ("t", fits, spec.columns[1])
+
+
+def test_a_long_name_is_cut_on_a_character_boundary() -> None:
+    (column,) = TableSpec.build("x/msg/M", "00", ["é" * 40], ["d"]).columns
+    assert len(column.encode()) <= 63 and column.startswith("é" * 27 + "~")
+
+
+def test_stored_column_names_are_used_as_given() -> None:
+    # A table written with other names (another version's rule) is read by its own names.
+    assert TableSpec.build("x/msg/M", "00", ["a"], ["d"], ["col_a"]).columns == ("col_a",)
+
+
+def test_quote_doubles_embedded_quotes() -> None:
+    assert quote('a"b') == '"a""b"'
