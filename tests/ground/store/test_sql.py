@@ -153,3 +153,8 @@ def test_a_failed_read_is_a_store_error(tmp_path: Path) -> None:
     store.close()
     with pytest.raises(StoreError, match=r"closed.sqlite: read failed: "):
         store.query()
+
+
+def test_an_empty_write_adds_nothing(store: Store) -> None:
+    assert store.write([]) == 0 and store.write([], []) == 0
+    assert store.count() == 0 and store.event_totals() == {}
