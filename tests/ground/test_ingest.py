@@ -173,3 +173,8 @@ def test_the_capture_holds_every_payload_and_reaches_the_os_with_each_batch(
     ground.ingestor.close()
     with pytest.raises(ValueError, match="closed"):
         capture.write(101.0, UAV1, raw)
+
+
+def test_an_endpoint_without_a_receiver_is_refused(sqlite_store: Store) -> None:
+    with pytest.raises(ValueError, match="the ingest endpoint needs a ReceiverSession"):
+        Ingestor(LinkEndpoint(), BatchWriter(sqlite_store))

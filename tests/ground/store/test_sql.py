@@ -14,9 +14,10 @@ import pytest
 from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground import Row, Sample, open_store
 from uavmesh.ground.errors import StoreError
-from uavmesh.ground.store import Store
+from uavmesh.ground.store import Store, sql
 from uavmesh.ground.store.sql import _where
 from uavmesh.ground.store.tables import TableSpec
+from uavmesh.msgs import load_typestore
 
 from ..helpers import pth_sample
 
@@ -132,10 +133,13 @@ def test_a_table_holding_other_fields_is_refused(tmp_path: Path, pth: Layout) ->
     with sqlite3.connect(path) as conn:
         conn.execute("UPDATE layouts SET fields = ?, columns = ? WHERE table_name = ?",
                      (json.dumps(other), json.dumps(other), spec.table))
-    with open_store(f"sqlite:///{path}") as store, pytest.raises(
-        StoreError, match=r"holds other fields than layout .* \(a 4-byte digest collision\?\)$"
-    ):
-        store.write([pth_sample(pth, 1, 2.0)])
+    gas = compile_layout(load_typestore(), "environ_msgs/msg/Gas")
+    with open_store(f"sqlite:///{path}") as store:
+        store.write([Sample(gas, "uav1", "gas", 1.0, 1.5, 0, (1, 0.5))])
+        with pytest.raises(StoreError, match=r"holds other fields than layout .* \(a 4-byte"
+                           r" digest collision\?\)$"):
+            store.write([pth_sample(pth, 1, 2.0)])
+        assert store.write([Sample(gas, "uav1", "gas", 2.0, 2.5, 1, (1, 0.5))]) == 1
 
 
 def test_layouts_record_each_tables_column_names(tmp_path: Path, pth: Layout) -> None:
@@ -158,3 +162,22 @@ def test_a_failed_read_is_a_store_error(tmp_path: Path) -> None:
 def test_an_empty_write_adds_nothing(store: Store) -> None:
     assert store.write([]) == 0 and store.write([], []) == 0
     assert store.count() == 0 and store.event_totals() == {}
+
+
+def test_a_failed_write_names_the_store(store: Store, pth: Layout) -> None:
+    short = Sample(pth, "uav1", "pth", 1.0, 1.1, 0, (1, 2.0))  # values missing
+    with pytest.raises(StoreError, match=rf"^{store.url}: write failed: "):  # type: ignore[attr-defined]
+        store.write([short])
+
+
+def test_the_stream_cache_starts_over_past_its_bound(
+    store: Store, pth: Layout, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sql, "STREAM_CACHE", 2)
+    sizes = []
+    for i, topic in enumerate("abc"):
+        store.write([pth_sample(pth, i, float(i), topic=topic)])
+        sizes.append(len(store._streams))  # type: ignore[attr-defined]
+    assert sizes == [1, 2, 1]  # at the bound it holds; past it, only the newest batch
+    assert [s.topic for s in store.streams()] == ["a", "b", "c"]
+    assert store.write([pth_sample(pth, 9, 9.0, topic="a")]) == 1
