@@ -107,3 +107,21 @@ def test_the_known_schemes_are_listed_in_the_message() -> None:
         open_store("mysql://x")
     assert str(error.value) == ("'mysql://x': unknown store scheme 'mysql' (known: postgres://,"
                                 " postgresql://, sqlite://)")
+
+
+def test_the_options_a_backend_declares_reach_its_factory(tmp_path: Path) -> None:
+    seen: list[OpenOptions] = []
+
+    def factory(url: StoreUrl, options: OpenOptions) -> Store:
+        seen.append(options)
+        return open_store(f"sqlite:///{url.target}")
+
+    register_backend(FAKE, Backend(FAKE, factory, file_based=True,
+                                   options=frozenset({"password", "synchronous"})))
+    try:
+        with open_store(f"{FAKE}:///{tmp_path}/x.db", create=False, synchronous="FULL",
+                        password="pw"):
+            pass
+    finally:
+        unregister_backend(FAKE)
+    assert seen == [OpenOptions(create=False, synchronous="FULL", password="pw")]
