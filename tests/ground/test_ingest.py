@@ -176,5 +176,5 @@ def test_the_capture_holds_every_payload_and_reaches_the_os_with_each_batch(
 
 
 def test_an_endpoint_without_a_receiver_is_refused(sqlite_store: Store) -> None:
-    with pytest.raises(ValueError, match="the ingest endpoint needs a ReceiverSession"):
+    with pytest.raises(ValueError, match=r"^the ingest endpoint needs a ReceiverSession$"):
         Ingestor(LinkEndpoint(), BatchWriter(sqlite_store))

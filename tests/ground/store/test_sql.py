@@ -97,9 +97,12 @@ def test_tables_another_writer_created_are_read(store_url: str, pth: Layout,
     with open_store(store_url) as reader, open_store(store_url) as writer:
         reader.write([pth_sample(pth, 0, 1.0)])
         writer.write([Sample(gas, "uav1", "gas", 2.0, 2.5, 3, (1, 0.5))])
-        assert [(r.topic, r.seq) for r in reader.query()] == [("pth", 0), ("gas", 3)]
         (stream,) = [s for s in reader.streams() if s.topic == "gas"]
         assert reader.table_spec(stream.table).type == "environ_msgs/msg/Gas"
+    cut = compile_layout(typestore, PTH, max_payload=14)
+    with open_store(store_url) as reader, open_store(store_url) as writer:
+        writer.write([Sample(cut, "uav2", "p2", 3.0, 3.5, 4, (7, 1.0, 2.0, 3.0)[:len(cut.fields)])])
+        assert [(r.topic, r.seq) for r in reader.query(uav="uav2")] == [("p2", 4)]
 
 
 def test_filters_speak_each_backends_placeholder() -> None:

@@ -66,8 +66,9 @@ def test_a_field_is_its_own_column_up_to_63_bytes() -> None:
 
 
 def test_a_long_name_is_cut_on_a_character_boundary() -> None:
-    (column,) = TableSpec.build("x/msg/M", "00", ["é" * 40], ["d"]).columns
-    assert len(column.encode()) <= 63 and column.startswith("é" * 27 + "~")
+    # 54 bytes end inside the 27th "é": it is left out, not an error.
+    (column,) = TableSpec.build("x/msg/M", "00", ["a" + "é" * 40], ["d"]).columns
+    assert len(column.encode()) == 62 and column.startswith("a" + "é" * 26 + "~")
 
 
 def test_stored_column_names_are_used_as_given() -> None:
