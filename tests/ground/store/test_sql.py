@@ -5,6 +5,7 @@ stored, and failures (on SQLite)."""
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -169,7 +170,8 @@ def test_an_empty_write_adds_nothing(store: Store) -> None:
 
 def test_a_failed_write_names_the_store(store: Store, pth: Layout) -> None:
     short = Sample(pth, "uav1", "pth", 1.0, 1.1, 0, (1, 2.0))  # values missing
-    with pytest.raises(StoreError, match=rf"^{store.url}: write failed: "):  # type: ignore[attr-defined]
+    url = re.escape(store.url)  # type: ignore[attr-defined]
+    with pytest.raises(StoreError, match=rf"^{url}: write failed: "):
         store.write([short])
 
 
