@@ -42,6 +42,13 @@ class Group:
     tests: tuple[str, ...]
 
 
+OTHER_RADIO_TYPES = (
+    "environ_msgs/msg/Wind",
+    "environ_msgs/msg/Gas",
+    "sensor_msgs/msg/NavSatFix",
+    "uavmesh_msgs/msg/RollPlan",
+)
+
 # Smallest first: the cheap groups give a score early.
 GROUPS: dict[str, Group] = {
     "gpstime": Group(
@@ -100,6 +107,11 @@ GROUPS: dict[str, Group] = {
             "src/uavmesh/link/sender.py",
             "src/uavmesh/link/receiver.py",
             "src/uavmesh/link/endpoint.py",
+            "src/uavmesh/link/packing.py",
+            "src/uavmesh/link/limits.py",
+            "src/uavmesh/link/marks.py",
+            "src/uavmesh/link/refusals.py",
+            "src/uavmesh/link/sources.py",
         ),
         (
             "tests/link/test_link_frames.py",
@@ -109,6 +121,26 @@ GROUPS: dict[str, Group] = {
             "tests/link/test_link_receiver.py",
             "tests/link/test_link_endpoint.py",
             "tests/link/test_link_channel.py",
+            "tests/link/test_link_packing.py",
+            "tests/link/test_link_guard.py",
+            # The fuzz targets (40 s) only check that decoding never raises and the counters
+            # add up, which these tests assert on chosen inputs; test_link_cli.py tests cli.py.
+            # 100 k spoofed sources (10-30 s, reached by every receiver mutant) is the scale
+            # test; test_link_receiver.py evicts and expires sources with small limits.
+            "--deselect=tests/link/test_link_guard.py::test_100k_spoofed_sources_lock_nobody_out",
+            # The packing round trips of the other radio types (1-2 s each, reached by every
+            # receiver mutant) vary only the layout, the codec group's; Pth is packed here.
+            *(
+                f"--deselect=tests/link/test_link_packing.py::{test}[{name}]"
+                for test, names in (
+                    ("test_split_packed_inverts_concatenation", OTHER_RADIO_TYPES),
+                    (
+                        "test_pack_split_round_trip",
+                        [f"{t}-{s}" for t in OTHER_RADIO_TYPES for s in ("signed", "unsigned")],
+                    ),
+                )
+                for name in names
+            ),
         ),
     ),
     "store": Group(

@@ -10,6 +10,7 @@ from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
+    DataFrame,
     HostnameFrame,
     LinkEndpoint,
     Outcome,
@@ -73,3 +74,40 @@ def test_signers_must_match(typestore: Any) -> None:
     node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))
     with pytest.raises(SessionError, match="already has a sender"):
         node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))
+
+
+def test_receive_payload_verifies_splits_and_stamps_packed_frames(typestore: Any) -> None:
+    signer = Signer(bytes(range(16)))
+    clock = ManualClock(50.0)
+    ground = ReceiverSession(typestore, clock, signer=signer, address=GROUND)
+    node = LinkEndpoint(ground, signer=signer)
+    uav = SenderSession("uav1", clock, signer=signer, address=UAV)
+    code = uav.add_sensor("pth", compile_layout(typestore, "environ_msgs/msg/Pth", 256, 8))
+    for raw in uav.poll():
+        for reply in node.receive(UAV, raw).replies:
+            uav.receive(GROUND, reply)
+    body = bytes(uav.layout(code).size)
+    frames = b"".join(uav.data_frame(code, 10.0 + i, body) or b"" for i in range(2))
+    results = node.receive_payload(UAV, uav.seal(frames), rx_time=12.5)
+    assert [r.outcome for r in results] == [Outcome.SAMPLE] * 2
+    assert [r.sample.rx_time for r in results if r.sample] == [12.5, 12.5]
+    [forged] = node.receive_payload(UAV + 1, uav.seal(frames))  # tags bind the source
+    assert forged.outcome is Outcome.BAD
+
+
+def test_receive_payload_routes_answers_to_the_sender(typestore: Any) -> None:
+    clock = ManualClock()
+    node = LinkEndpoint(ReceiverSession(typestore, clock))
+    down = SenderSession("ground", clock)
+    code = down.add_sensor("plan", compile_layout(typestore, "uavmesh_msgs/msg/RollPlan", 256))
+    node.add_sender(UAV, down)
+    node.poll()
+    [result] = node.receive_payload(UAV, AckFrame(code).encode(), rx_time=3.0)
+    assert result.outcome is Outcome.CONTROL and result.frame == AckFrame(code)
+    assert down.acked(code)
+
+
+def test_receive_payload_without_receiver_drops_data(typestore: Any) -> None:
+    node = LinkEndpoint()
+    [result] = node.receive_payload(1, DataFrame(4, 0, 1.0, bytes(20)).encode())
+    assert result.outcome is Outcome.CONTROL and result.frame == DataFrame(4, 0, 1.0, bytes(20))

@@ -23,7 +23,7 @@ from uavmesh.link import (
     describe,
     encode,
 )
-from uavmesh.link.frames import SENSOR_CODES, format_address, is_sensor_code
+from uavmesh.link.frames import SENSOR_CODES, format_address, is_sensor_code, json_value
 
 DIGEST = bytes.fromhex("1a2b3c4d")
 
@@ -221,3 +221,28 @@ def test_decode_of_damaged_frames_never_raises(raw: bytes) -> None:
 def test_hostname_frames_from_any_text_never_raise(text: str) -> None:
     result = decode(b"2," + text.encode("utf-8", "surrogatepass"))
     assert isinstance(result, HostnameFrame | BadFrame)
+
+
+@pytest.mark.parametrize(
+    ("raw", "detail"),
+    [
+        (b"1", "unknown-sensor frame of 1 bytes"),
+        (b"1,\x04\x05", "unknown-sensor frame of 4 bytes, expected 3"),
+        (b"1,\x33", "unknown-sensor for code 51, not a sensor code"),
+        (b"0,\x03", "ack for code 3, not a sensor code"),
+    ],
+)
+def test_bad_control_frames_name_their_kind(raw: bytes, detail: str) -> None:
+    result = decode(raw)
+    assert isinstance(result, BadFrame) and result.detail == detail
+    assert describe(result) == {"kind": "bad", "reason": str(result.reason), "detail": detail}
+
+
+@pytest.mark.parametrize(
+    ("value", "shown"),
+    [(float("nan"), "nan"), (float("inf"), "inf"), (float("-inf"), "-inf"), (1.5, 1.5),
+     (-0.0, -0.0), (7, 7), ("text", "text"), (None, None)],
+)
+def test_json_value_names_non_finite_floats_and_passes_the_rest(value: object,
+                                                                shown: object) -> None:
+    assert json_value(value) == shown

@@ -3,6 +3,8 @@ signed and unsigned, for every message type on the radio path, and malformed pac
 
 from __future__ import annotations
 
+import logging
+
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -19,6 +21,7 @@ from uavmesh.link import (
     SenderSession,
     SessionError,
     Signer,
+    SpecFrame,
     decode,
     split_packed,
 )
@@ -155,7 +158,8 @@ def test_malformed_rest_is_counted_once_and_the_frames_before_are_kept(
     else:
         assert results[-1].replies == (b"1,M",)  # '1,' + code 77
     stats = link.ground.unpacker.stats()
-    assert stats.packed == 1 and sum(stats.malformed.values()) == 1
+    assert stats.packed == 1 and stats.malformed == {
+        "unknown code" if reason is None else str(reason): 1}
     assert sum(link.ground.stats()[UAV].bad.values()) == (reason is not None)
 
 
@@ -229,11 +233,31 @@ class TestPacker:
         assert not packer.enabled and len(packer) == 0
 
     def test_rejects_what_cannot_fit(self) -> None:
-        with pytest.raises(SessionError):
+        with pytest.raises(SessionError, match="5 bytes cannot hold a data frame"):
             Packer(5)
-        with pytest.raises(SessionError):
+        with pytest.raises(SessionError, match="51-byte frame exceeds the payload of 50"):
             Packer[int](50).add(bytes(51), 0, 0.0, 0.0)
 
+    def test_a_frame_of_exactly_the_capacity_goes_alone(self) -> None:
+        packer: Packer[int] = Packer(HEADER_SIZE, 5.0)  # room for one empty-payload frame
+        [batch] = packer.add(bytes(HEADER_SIZE), 0, 1.0, 1.0)
+        assert batch.tags == (0,) and len(packer) == 0
+
+    def test_a_frame_that_does_not_fit_closes_the_open_payload(self) -> None:
+        packer: Packer[str] = Packer(100, 5.0)
+        assert packer.add(bytes(30), "a", 1.0, 1.0) == []
+        closed = packer.add(bytes(80), "b", 2.0, 2.0)  # 110 bytes: "a" goes, then "b" alone
+        assert [(b.tags, len(b.payload), b.oldest) for b in closed] == [
+            (("a",), 30, 1.0), (("b",), 80, 2.0)]
+        assert len(packer) == 0
+
+    def test_frames_that_fill_the_payload_exactly_go_together(self) -> None:
+        packer: Packer[str] = Packer(100, 5.0)
+        assert packer.add(bytes(30), "a", 3.0, 3.0) == []
+        [full] = packer.add(bytes(70), "b", 4.0, 4.0)
+        assert full.tags == ("a", "b") and len(full.payload) == 100 and full.oldest == 3.0
+        assert packer.add(bytes(30), "c", 5.0, 5.0) == []  # the next payload starts empty
+        assert packer.add(bytes(70), "d", 5.0, 5.0)[0].tags == ("c", "d")
 
 def test_stats_count_packed_payloads() -> None:
     link = Link(("environ_msgs/msg/Pth",), signed=False)
@@ -241,3 +265,28 @@ def test_stats_count_packed_payloads() -> None:
     link.ground.receive_payload(UAV, packed(link, 1))
     stats = link.ground.unpacker.stats()
     assert (stats.payloads, stats.packed, stats.frames, dict(stats.malformed)) == (2, 1, 3, {})
+    link.ground.receive_payload(UAV, packed(link, 2))
+    link.ground.receive_payload(UAV, packed(link, 2) + bytes((4, 0)))
+    link.ground.receive_payload(UAV, packed(link, 1) + bytes((4, 0)))
+    stats = link.ground.unpacker.stats()
+    assert (stats.payloads, stats.packed, stats.frames, dict(stats.malformed)) == (
+        5, 4, 3 + 2 + 3 + 2, {"short": 2})
+
+
+def test_a_malformed_rest_is_logged_once_per_source_and_reason(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    link = Link(("environ_msgs/msg/Pth",), signed=False)
+    short, unknown = packed(link, 2) + bytes((4, 0)), packed(link, 1) + bytes((77, 0)) + bytes(8)
+    with caplog.at_level(logging.DEBUG, logger="uavmesh.link.packing"):
+        for payload in (short, short, unknown):
+            link.ground.receive_payload(UAV, payload)
+        link.ground.receive(UAV + 1, b"2,uav2")
+        link.ground.receive(UAV + 1, SpecFrame.for_layout(4, "pth", link.layouts[4]).encode())
+        link.ground.receive_payload(UAV + 1, short)  # another source: its first one
+    records = [(r.levelno, r.getMessage()) for r in caplog.records
+               if r.name == "uavmesh.link.packing"]
+    assert [level for level, _ in records] == [logging.WARNING, logging.DEBUG, logging.WARNING,
+                                               logging.WARNING]
+    assert "2 frame(s) kept" in records[0][1] and "(short: data frame of 2 bytes" in records[0][1]
+    assert "1 frame(s) kept" in records[2][1] and "(unknown code: code 77)" in records[2][1]

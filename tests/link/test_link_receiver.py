@@ -19,6 +19,7 @@ from uavmesh.link import (
     Outcome,
     Reason,
     ReceiverSession,
+    SessionLimits,
     Signer,
     SpecFrame,
     UnknownSensorFrame,
@@ -308,3 +309,58 @@ def test_signed_ground(typestore: Any) -> None:
     assert ground.receive(UAV, DataFrame(4, 2, 111.0, bytes(14)).encode()).outcome is (
         Outcome.BAD)  # unsigned: bad signature
     assert ground.stats()[UAV].bad == {"replayed": 1, "bad signature": 1}
+
+
+def test_receive_payload_stamps_every_packed_sample_with_the_given_rx_time(
+    typestore: Any,
+) -> None:
+    ground = registered(typestore, ManualClock(7.0))
+    results = ground.receive_payload(UAV, data(0, 1.0) + data(1, 2.0), rx_time=3.5)
+    assert [r.sample.rx_time for r in results if r.sample] == [3.5, 3.5]
+    assert [r.sample.rx_time for r in ground.receive_payload(UAV, data(2, 3.0)) if r.sample] == [
+        7.0]
+
+
+def test_reply_memory_is_bounded_and_counted(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock(), limits=SessionLimits(max_reply_memory=2))
+    for address in (1, 2, 3, 4):
+        assert ground.receive(address, data(0, 1.0)).replies == (b"3",)
+    assert ground.guard_stats().evicted_replies == 2
+
+
+def test_a_refused_hostname_is_answered_again_once_forgotten(typestore: Any) -> None:
+    limits = SessionLimits(max_reply_memory=2, fleet_hostnames=frozenset({"uav1"}))
+    ground = ReceiverSession(typestore, ManualClock(), limits=limits)
+
+    def outcome(hostname: str) -> Outcome:
+        result = ground.receive(9, HostnameFrame(hostname).encode())
+        assert result.frame == HostnameFrame(hostname)
+        return result.outcome
+
+    assert [outcome(h) for h in ("x1", "x1", "x2", "x3")] == [
+        Outcome.REFUSED, Outcome.IGNORED, Outcome.REFUSED, Outcome.REFUSED]
+    assert outcome("x1") is Outcome.REFUSED  # the oldest, forgotten when x3 came
+    assert outcome("x3") is Outcome.IGNORED  # the newest, remembered
+
+
+def test_every_evicted_code_is_counted(typestore: Any) -> None:
+    ground = registered(typestore, limits=SessionLimits(max_codes=1))
+    layout = compile_layout(typestore, PTH, 256)
+    for code in (5, 6, 7):
+        ground.receive(UAV, SpecFrame.for_layout(code, f"t{code}", layout).encode())
+    assert sorted(ground.registrations(UAV)) == [7]
+    assert ground.guard_stats().evicted_codes == 3
+
+
+def test_each_refused_spec_is_warned_once_and_answered_with_its_frame(
+    typestore: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    ground = registered(typestore, limits=SessionLimits(refusal_burst=3, refusal_rate=0.0))
+    specs = [SpecFrame(5, PTH, "pth2", bytes(4)), SpecFrame(6, PTH, "pth3", bytes(4))]
+    with caplog.at_level(logging.DEBUG, logger="uavmesh.link.receiver"):
+        results = [ground.receive(UAV, spec.encode()) for spec in (*specs, specs[0], specs[1])]
+    assert [(r.frame, r.outcome) for r in results] == [
+        (specs[0], Outcome.REFUSED), (specs[1], Outcome.REFUSED), (specs[0], Outcome.REFUSED),
+        (specs[1], Outcome.IGNORED)]  # a burst of 3, no refill
+    refusals = [r.levelno for r in caplog.records if "refusing sensor code" in r.getMessage()]
+    assert refusals == [logging.WARNING, logging.WARNING, logging.DEBUG]

@@ -17,6 +17,7 @@ from uavmesh.link import (
     FrameError,
     HostnameFrame,
     SenderSession,
+    SensorState,
     SessionError,
     Signer,
     SpecFrame,
@@ -242,3 +243,70 @@ def test_unacked_spec_warns_once(typestore: Any, caplog: pytest.LogCaptureFixtur
 
 def test_unknown_hostname_class_is_the_3_frame() -> None:
     assert UnknownHostnameFrame().encode() == b"3"
+
+
+def handshake(uav: SenderSession) -> list[int]:
+    """Every spec sent and acked (which confirms the hostname); the codes."""
+    uav.poll()
+    codes = [s.code for s in uav.sensors()]
+    for code in codes:
+        ack(uav, code)
+    return codes
+
+
+def test_sensors_report_each_sensors_state(typestore: Any) -> None:
+    clock = ManualClock()
+    uav = session(typestore, clock, "pth", "wind")
+    uav.poll()
+    ack(uav, 4)
+    uav.data(4, 1.0, bytes(uav.layout(4).size))
+    uav.data(5, 1.0, bytes(uav.layout(5).size))  # not acked: gated
+    pth, wind = uav.sensors()
+    assert pth == SensorState(4, "pth", "environ_msgs/msg/Pth", True, 1, 1, 1, 0)
+    assert wind == SensorState(5, "wind", "environ_msgs/msg/Wind", False, 1, 0, 0, 1)
+    assert uav.stats().hostname_sends == 1
+
+
+def test_pack_sends_the_message_packed_with_the_sensors_layout(typestore: Any) -> None:
+    uav = session(typestore, ManualClock(), "pth")
+    handshake(uav)
+    layout = uav.layout(4)
+    msg = layout.unpack(bytes(range(layout.size)), 12.0)
+    raw = uav.pack(4, 12.5, msg)
+    assert raw is not None
+    assert decode(raw) == DataFrame(4, 0, 12.5, layout.pack(msg))
+
+
+def test_next_due_waits_only_for_what_is_unanswered(typestore: Any) -> None:
+    clock = ManualClock()
+    uav = session(typestore, clock, "pth", "wind", backoff=Backoff(jitter=0.0))
+    uav.poll()
+    ack(uav, 4)
+    assert uav.next_due() == 0.5  # the spec of code 5, one base delay after its send
+    ack(uav, 5)
+    assert uav.next_due() is None
+
+
+def test_a_forgotten_code_re_sends_its_spec_soon_with_back_off_from_the_start(
+    typestore: Any,
+) -> None:
+    clock = ManualClock()
+    uav = session(typestore, clock, "pth", backoff=Backoff(base=0.5, jitter=0.0))
+    handshake(uav)
+    clock.advance(0.2)
+    assert uav.receive(GROUND, UnknownSensorFrame(4).encode()) == []  # sent 0.2 s ago
+    assert uav.acked(4) is False and uav.next_due() == 0.5
+    clock.advance(0.3)
+    assert frames(uav.poll()) == [SpecFrame.for_layout(4, "pth", uav.layout(4))]
+    assert uav.next_due() == 1.0  # the first back-off delay again, not the second
+
+
+def test_3_unconfirms_the_hostname_and_unacks_every_code(typestore: Any) -> None:
+    clock = ManualClock()
+    uav = session(typestore, clock, "pth", "wind")
+    handshake(uav)
+    assert uav.hostname_confirmed is True
+    clock.advance(5.0)
+    uav.receive(GROUND, UnknownHostnameFrame().encode())
+    assert uav.hostname_confirmed is False
+    assert [s.acked for s in uav.sensors()] == [False, False]

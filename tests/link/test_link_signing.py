@@ -66,7 +66,7 @@ def test_decode_signed() -> None:
 
 
 def test_short_keys_and_bad_addresses_refused() -> None:
-    with pytest.raises(SigningError):
+    with pytest.raises(SigningError, match="needs at least 16 bytes"):
         Signer(bytes(15))
     with pytest.raises(ValueError):
         Signer(KEY).tag(-1, b"3")
@@ -75,7 +75,7 @@ def test_short_keys_and_bad_addresses_refused() -> None:
 
 
 def test_repr_hides_key() -> None:
-    assert KEY.hex() not in repr(Signer(KEY))
+    assert repr(Signer(KEY)) == "Signer(<key hidden>)"
 
 
 @given(frames, addresses)
@@ -146,3 +146,38 @@ def test_data_frames_signed_by_source(tmp_path: Path) -> None:
     forged = encode(AckFrame(4), source=SOURCE, signer=Signer(b"\xff" * 32))
     assert decode(forged, source=SOURCE, signer=signer) == BadFrame(
         Reason.BAD_SIGNATURE, "11-byte frame, tag does not verify")
+
+
+def test_a_key_of_exactly_16_bytes_is_enough(tmp_path: Path) -> None:
+    assert load_key(env="K", environ={"K": "ab" * 16}) == b"\xab" * 16
+    assert load_key(file=_key_file(tmp_path, "cd" * 16)) == b"\xcd" * 16
+
+
+def test_a_private_key_file_does_not_warn(tmp_path: Path,
+                                          caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.signing"):
+        assert load_key(file=_key_file(tmp_path, KEY.hex(), mode=0o400)) == KEY
+    assert caplog.records == []
+
+
+def test_key_file_errors_name_the_file(tmp_path: Path) -> None:
+    path = _key_file(tmp_path, "not hex at all")
+    with pytest.raises(SigningError, match=f"in file {path} is not hex"):
+        load_key(file=path)
+    path.write_text(KEY.hex() + " caf\u00e9", encoding="utf-8")  # not ASCII: not a key file
+    with pytest.raises(SigningError, match="cannot read signing key file"):
+        load_key(file=path)
+
+
+def test_load_key_reads_the_process_environment_by_default(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("UAVMESH_TEST_LINK_KEY", KEY.hex())
+    assert load_key(env="UAVMESH_TEST_LINK_KEY") == KEY
+    signer = load_signer(env="UAVMESH_TEST_LINK_KEY")
+    assert signer is not None and signer.tag(SOURCE, b"3") == Signer(KEY).tag(SOURCE, b"3")
+
+
+def test_load_signer_passes_the_variable_and_environment_on() -> None:
+    signer = load_signer(env="K", environ={"K": KEY.hex()})
+    assert signer is not None and signer.tag(SOURCE, b"3") == Signer(KEY).tag(SOURCE, b"3")
