@@ -123,6 +123,10 @@ GROUPS: dict[str, Group] = {
             "tests/link/test_link_channel.py",
             "tests/link/test_link_packing.py",
             "tests/link/test_link_guard.py",
+            "tests/link/test_link_limits.py",
+            "tests/link/test_link_marks.py",
+            "tests/link/test_link_refusals.py",
+            "tests/link/test_link_sources.py",
             # The fuzz targets (40 s) only check that decoding never raises and the counters
             # add up, which these tests assert on chosen inputs; test_link_cli.py tests cli.py.
             # 100 k spoofed sources (10-30 s, reached by every receiver mutant) is the scale

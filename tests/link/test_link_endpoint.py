@@ -66,10 +66,10 @@ def test_node_without_receiver(typestore: Any) -> None:
 def test_signers_must_match(typestore: Any) -> None:
     clock = ManualClock()
     signer = Signer(bytes(16))
-    with pytest.raises(SessionError):
+    with pytest.raises(SessionError, match=r"^the receiver must use the endpoint's signer$"):
         LinkEndpoint(ReceiverSession(typestore, clock), signer=signer)
     node = LinkEndpoint(ReceiverSession(typestore, clock, signer=signer, address=1), signer=signer)
-    with pytest.raises(SessionError):
+    with pytest.raises(SessionError, match=r"^the sender must use the endpoint's signer$"):
         node.add_sender(2, SenderSession("g", clock))
     node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))
     with pytest.raises(SessionError, match="already has a sender"):
@@ -111,3 +111,18 @@ def test_receive_payload_without_receiver_drops_data(typestore: Any) -> None:
     node = LinkEndpoint()
     [result] = node.receive_payload(1, DataFrame(4, 0, 1.0, bytes(20)).encode())
     assert result.outcome is Outcome.CONTROL and result.frame == DataFrame(4, 0, 1.0, bytes(20))
+
+
+def test_handle_answers_with_the_frame_it_was_given(typestore: Any) -> None:
+    clock = ManualClock(5.0)
+    receiver = ReceiverSession(typestore, clock)
+    node = LinkEndpoint(receiver)
+    node.add_sender(UAV, SenderSession("ground", clock))
+    assert node.receive(UAV + 1, b"0,\x04").frame == AckFrame(4)  # no sender for it
+    assert node.receive(UAV, b"0,\x04").frame == AckFrame(4)
+    assert LinkEndpoint().receive(1, b"").frame == decode(b"")
+    node.receive(UAV, b"2,uav1")
+    pth = compile_layout(typestore, "environ_msgs/msg/Pth", 256)
+    node.receive(UAV, SpecFrame.for_layout(4, "pth", pth).encode())
+    result = node.receive(UAV, DataFrame(4, 0, 1.0, bytes(pth.size)).encode(), rx_time=2.5)
+    assert result.sample is not None and result.sample.rx_time == 2.5

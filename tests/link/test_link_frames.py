@@ -246,3 +246,8 @@ def test_bad_control_frames_name_their_kind(raw: bytes, detail: str) -> None:
 def test_json_value_names_non_finite_floats_and_passes_the_rest(value: object,
                                                                 shown: object) -> None:
     assert json_value(value) == shown
+
+
+def test_bad_frame_text_is_reason_then_detail() -> None:
+    assert str(BadFrame(Reason.SHORT, "3 bytes")) == "short: 3 bytes"
+    assert str(BadFrame(Reason.EMPTY)) == "empty"

@@ -29,3 +29,20 @@ def test_restored_marks_are_bounded_oldest_dropped() -> None:
     guard.restore({(UAV, code): (100.0, 0) for code in range(4, 9)})
     assert refused(guard, 4, 50.0) is None  # the first restored mark was dropped
     assert [refused(guard, code, 50.0) for code in range(5, 9)] == [Reason.REPLAYED] * 4
+
+
+def test_the_age_bounds_are_inclusive_and_refusals_say_why() -> None:
+    guard = ReplayGuard(SessionLimits(max_age=600.0, max_ahead=5.0))
+    on_time = [DataFrame(4, 0, t, b"") for t in (400.0, 1005.0)]  # 600 s old, 5 s ahead
+    assert [guard.check(UAV, frame, rx_time=1000.0) for frame in on_time] == [None, None]
+    stale = guard.check(UAV, DataFrame(4, 0, 399.5, b""), rx_time=1000.0)
+    ahead = guard.check(UAV, DataFrame(4, 0, 1005.5, b""), rx_time=1000.0)
+    assert stale is not None and (stale.reason, stale.detail) == (
+        Reason.STALE, "code 4 GPS time 399.5 is more than 600 s older than the receive time 1000.0")
+    assert ahead is not None and (ahead.reason, ahead.detail) == (
+        Reason.AHEAD, "code 4 GPS time 1005.5 is more than 5 s ahead of the receive time 1000.0")
+    guard.restore({(UAV, 4): (900.0, 7)})
+    replayed = guard.check(UAV, DataFrame(4, 7, 900.0, b""), rx_time=1000.0)
+    assert replayed is not None and (replayed.reason, replayed.detail) == (
+        Reason.REPLAYED, "code 4 seq 7 GPS time 900.0 is not newer than the stored mark 900.0"
+        " (seq 7)")

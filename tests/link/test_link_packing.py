@@ -290,3 +290,22 @@ def test_a_malformed_rest_is_logged_once_per_source_and_reason(
                                                logging.WARNING]
     assert "2 frame(s) kept" in records[0][1] and "(short: data frame of 2 bytes" in records[0][1]
     assert "1 frame(s) kept" in records[2][1] and "(unknown code: code 77)" in records[2][1]
+
+
+def test_an_unparsable_rest_says_where_it_starts() -> None:
+    link = Link(("environ_msgs/msg/Pth",), signed=False)
+    frames = packed(link, 3)
+    *_, control = link.ground.receive_payload(UAV, frames + b"2,uav2")
+    assert isinstance(control.frame, BadFrame) and control.frame.detail == (
+        f"byte 0x32 at byte {len(frames)} of a packed payload, not a sensor code")
+    short = bytes((4, 0))
+    *_, cut = link.ground.receive_payload(UAV, frames + short)
+    bad = decode(short)
+    assert isinstance(bad, BadFrame) and isinstance(cut.frame, BadFrame)
+    assert cut.frame.detail == f"{bad.detail} at byte {len(frames)} of a packed payload"
+
+
+def test_a_payload_of_an_unregistered_code_is_answered_with_1() -> None:
+    link = Link(("environ_msgs/msg/Pth",), signed=False)
+    [result] = link.ground.receive_payload(UAV, DataFrame(9, 0, 1.0, bytes(40)).encode())
+    assert result.outcome is Outcome.UNKNOWN_CODE and result.replies == (b"1,\t",)

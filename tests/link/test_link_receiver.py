@@ -364,3 +364,49 @@ def test_each_refused_spec_is_warned_once_and_answered_with_its_frame(
         (specs[1], Outcome.IGNORED)]  # a burst of 3, no refill
     refusals = [r.levelno for r in caplog.records if "refusing sensor code" in r.getMessage()]
     assert refusals == [logging.WARNING, logging.WARNING, logging.DEBUG]
+
+
+def test_junk_from_a_stranger_is_logged_with_its_address(
+    typestore: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    ground = ReceiverSession(typestore, ManualClock())
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
+        ground.receive(9, b"\x00")
+    assert "bad frame from [0000000000000009] (no accepted hostname)" in caplog.text
+
+
+def test_unknown_codes_are_answered_each_and_the_reply_memory_is_least_recent_first(
+    typestore: Any,
+) -> None:
+    clock = ManualClock(10.0)
+    ground = registered(typestore, clock, limits=SessionLimits(max_reply_memory=2))
+    assert [ground.receive(UAV, data(0, 1.0, code=c)).replies for c in (5, 6)] == [
+        (b"1,\x05",), (b"1,\x06",)]
+    clock.advance(1.0)
+    assert ground.receive(UAV, data(1, 2.0, code=5)).replies == (b"1,\x05",)  # 5: the newest
+    assert ground.receive(UAV, data(1, 2.0, code=7)).replies == (b"1,\x07",)  # 6 forgotten
+    assert ground.receive(UAV, data(2, 2.1, code=5)).replies == ()  # 5 still remembered
+    assert ground.receive(UAV, data(2, 2.1, code=6)).replies == (b"1,\x06",)
+
+
+def test_a_hostname_again_or_renamed_within_the_allow_list(typestore: Any) -> None:
+    limits = SessionLimits(fleet_hostnames=frozenset({"uav1", "uav2"}))
+    ground = ReceiverSession(typestore, ManualClock(), limits=limits)
+    for hostname in ("uav1", "uav1", "uav2"):
+        result = ground.receive(UAV, HostnameFrame(hostname).encode())
+        assert (result.frame, result.outcome) == (HostnameFrame(hostname), Outcome.HOSTNAME)
+    assert ground.hostname(UAV) == "uav2"
+
+
+@pytest.mark.parametrize(("silence", "drops"), [(2.0, 0), (1.5, 2)])
+def test_a_hostname_after_restart_silence_rebases_the_count(
+    typestore: Any, silence: float, drops: int
+) -> None:
+    clock = ManualClock(1000.0)
+    ground = registered(typestore, clock)
+    for seq in range(10):
+        ground.receive(UAV, data(seq, 1000.0 + seq))
+    clock.advance(silence)  # exactly restart_silence (2 s) is a restart; less is not
+    ground.receive(UAV, b"2,uav1")
+    ground.receive(UAV, data(12, 1012.0))
+    assert ground.stats()[UAV].codes[4].drops == drops

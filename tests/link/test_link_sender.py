@@ -310,3 +310,10 @@ def test_3_unconfirms_the_hostname_and_unacks_every_code(typestore: Any) -> None
     uav.receive(GROUND, UnknownHostnameFrame().encode())
     assert uav.hostname_confirmed is False
     assert [s.acked for s in uav.sensors()] == [False, False]
+
+
+def test_a_slow_back_off_still_grows_to_its_cap() -> None:
+    slow = Backoff(base=0.5, factor=1.01, cap=8.0, jitter=0.0)
+    assert slow.nominal(200) == pytest.approx(0.5 * 1.01**200)  # past attempt 64: still growing
+    assert slow.nominal(300) == 8.0 and slow.nominal(10**9) == 8.0
+    assert Backoff(factor=1.0).nominal(10**9) == 0.5

@@ -6,6 +6,7 @@ import hashlib
 import hmac
 import logging
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -162,7 +163,7 @@ def test_a_private_key_file_does_not_warn(tmp_path: Path,
 
 def test_key_file_errors_name_the_file(tmp_path: Path) -> None:
     path = _key_file(tmp_path, "not hex at all")
-    with pytest.raises(SigningError, match=f"in file {path} is not hex"):
+    with pytest.raises(SigningError, match=re.escape(f"in file {path} is not hex")):
         load_key(file=path)
     path.write_text(KEY.hex() + " caf\u00e9", encoding="utf-8")  # not ASCII: not a key file
     with pytest.raises(SigningError, match="cannot read signing key file"):

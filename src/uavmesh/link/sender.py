@@ -23,6 +23,7 @@ downlink topics (plans); see :mod:`uavmesh.link.endpoint`.
 from __future__ import annotations
 
 import logging
+import math
 import random
 import zlib
 from collections import Counter
@@ -74,7 +75,9 @@ class Backoff:
 
     def nominal(self, attempt: int) -> float:
         """The un-jittered delay after send number ``attempt`` (0 = the first send)."""
-        return min(self.cap, self.base * self.factor ** min(attempt, 64))
+        if self.factor > 1:  # past the attempt that reaches the cap, the cap (and no overflow)
+            attempt = min(attempt, math.ceil(math.log(self.cap / self.base, self.factor)) + 1)
+        return min(self.cap, self.base * self.factor**attempt)
 
     def delay(self, attempt: int, rng: random.Random) -> float:
         return self.nominal(attempt) * (1 + self.jitter * (2 * rng.random() - 1))
