@@ -317,3 +317,96 @@ def test_a_slow_back_off_still_grows_to_its_cap() -> None:
     assert slow.nominal(200) == pytest.approx(0.5 * 1.01**200)  # past attempt 64: still growing
     assert slow.nominal(300) == 8.0 and slow.nominal(10**9) == 8.0
     assert Backoff(factor=1.0).nominal(10**9) == 0.5
+
+
+def test_backoff_limits_are_inclusive_and_jitter_scales_around_nominal() -> None:
+    import random
+
+    for edge in (Backoff(base=1.0, cap=1.0), Backoff(factor=1.0), Backoff(factor=1.5),
+                 Backoff(jitter=0.0)):
+        assert edge.nominal(0) > 0
+    r = random.Random(5).random()
+    assert Backoff(jitter=0.2).delay(0, random.Random(5)) == 0.5 * (1 + 0.2 * (2 * r - 1))
+
+
+def test_a_new_session_counts_from_zero_and_defaults_to_256_bytes(typestore: Any) -> None:
+    clock = ManualClock()
+    uav = session(typestore, clock, "pth")
+    assert (uav.hostname, uav.max_payload, uav.hostname_confirmed) == ("uav1", 256, False)
+    uav.poll()
+    stats = uav.stats()
+    assert (stats.hostname_sends, stats.spec_sends) == (1, 1)
+    for _ in range(2):  # two re-sends of both while the spec waits
+        clock.advance(20.0)
+        uav.poll()
+    stats = uav.stats()
+    assert (stats.hostname_sends, stats.spec_sends) == (3, 3)
+    uav.data(4, 1.0, bytes(uav.layout(4).size))
+    uav.data(4, 2.0, bytes(uav.layout(4).size))
+    assert uav.stats().gated == 2
+
+
+def test_the_jitter_is_seeded_by_the_hostname(typestore: Any) -> None:
+    def schedule() -> list[float | None]:
+        clock = ManualClock()
+        uav = session(typestore, clock, "pth")
+        dues = []
+        for _ in range(4):
+            uav.poll()
+            dues.append(uav.next_due())
+            clock.advance(10.0)
+        return dues
+
+    assert schedule() == schedule()
+
+
+def test_frames_must_fit_the_payload_with_the_trailer(typestore: Any) -> None:
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth", 256, 8)
+    exact = 10 + layout.size + 8
+    signer = Signer(bytes(16))
+    fits = SenderSession("uav1", ManualClock(), max_payload=exact, signer=signer, address=1)
+    assert fits.add_sensor("pth", layout) == 4
+    short = SenderSession("uav1", ManualClock(), max_payload=exact - 1, signer=signer, address=1)
+    with pytest.raises(SessionError, match="exceed max payload"):
+        short.add_sensor("pth", layout)
+    with pytest.raises(SessionError, match=r"^a signed session needs its own radio address$"):
+        SenderSession("uav1", ManualClock(), signer=signer)
+
+
+def test_all_codes_taken(typestore: Any) -> None:
+    uav = SenderSession("uav1", ManualClock())
+    layout = compile_layout(typestore, "environ_msgs/msg/Pth", 256)
+    for n in range(248):
+        uav.add_sensor(f"t{n}", layout)
+    with pytest.raises(SessionError, match="all 248 sensor codes are taken"):
+        uav.add_sensor("one_more", layout)
+
+
+def test_a_session_without_sensors_sends_its_hostname_once(typestore: Any) -> None:
+    clock = ManualClock()
+    uav = SenderSession("ground", clock)
+    assert frames(uav.poll()) == [HostnameFrame("ground")]
+    clock.advance(60.0)
+    assert uav.poll() == [] and uav.next_due() is None
+
+
+def test_an_unacknowledged_spec_is_warned_once_after_six_sends(
+    typestore: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    clock = ManualClock()
+    uav = session(typestore, clock, "pth", backoff=Backoff(jitter=0.0))
+
+    def sends(count: int) -> None:
+        for _ in range(count):
+            uav.poll()
+            clock.advance(8.0)
+
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.sender"):
+        sends(5)
+        assert "still unacknowledged" not in caplog.text
+        sends(1)
+        assert caplog.text.count("still unacknowledged after 6 sends") == 1
+        ack(uav, 4)
+        uav.receive(GROUND, UnknownSensorFrame(4).encode())  # forgotten: sent again
+        sends(8)
+    assert caplog.text.count("still unacknowledged") == 1
