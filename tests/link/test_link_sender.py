@@ -410,3 +410,16 @@ def test_an_unacknowledged_spec_is_warned_once_after_six_sends(
         uav.receive(GROUND, UnknownSensorFrame(4).encode())  # forgotten: sent again
         sends(8)
     assert caplog.text.count("still unacknowledged") == 1
+
+
+def test_backoff_refuses_full_jitter_and_says_why() -> None:
+    with pytest.raises(SessionError, match="invalid back-off"):
+        Backoff(jitter=1.0)
+
+
+def test_ignored_and_bad_frames_are_counted(typestore: Any) -> None:
+    uav = session(typestore, ManualClock(), "pth")
+    for raw in (b"2,ground", b"2,ground", b"", b""):
+        uav.receive(GROUND, raw)
+    stats = uav.stats()
+    assert stats.ignored == 2 and stats.bad == {"empty": 2}

@@ -182,3 +182,10 @@ def test_load_key_reads_the_process_environment_by_default(
 def test_load_signer_passes_the_variable_and_environment_on() -> None:
     signer = load_signer(env="K", environ={"K": KEY.hex()})
     assert signer is not None and signer.tag(SOURCE, b"3") == Signer(KEY).tag(SOURCE, b"3")
+
+
+def test_a_tag_alone_carries_no_frame() -> None:
+    signer = Signer(KEY)
+    assert signer.verify(SOURCE, signer.tag(SOURCE, b"")) is None
+    with pytest.raises(ValueError, match="radio address -1 is not a 64-bit unsigned integer"):
+        signer.tag(-1, b"3")

@@ -70,3 +70,28 @@ def test_a_hostname_stays_findable_when_another_radio_using_it_is_evicted(
     clock.advance(1.0)
     ground.receive(UAV, b"2,uav4")  # OTHER goes too: nobody is uav1 any more
     assert ground.address_of("uav1") is None and ground.address_of("uav3") == NEWCOMER
+
+
+def test_every_counter_of_a_code_survives_its_re_registration(typestore: Any) -> None:
+    clock = ManualClock(1000.0)
+    ground = registered_uav(typestore, clock)  # seq 0-2 at GPS 10-12
+    size = ground.registrations(UAV)[4].layout.size
+    fresh = ground.stats()[UAV]
+    assert (fresh.address, fresh.hostname, fresh.retired) == (UAV, "uav1", None)
+    code = fresh.codes[4]
+    assert (code.code, code.topic, code.type_name) == (4, "pth", PTH)
+    ground.receive(UAV, DataFrame(4, 2, 12.0, bytes(size)).encode())  # a duplicate
+    ground.receive(UAV, DataFrame(4, 5, 15.0, bytes(size)).encode())  # 3, 4 missing
+    ground.receive(UAV, DataFrame(4, 3, 13.0, bytes(size)).encode())  # late
+    ground.receive(UAV, DataFrame(4, 6, 16.0, b"").encode())  # bad length
+    clock.advance(10.0)
+    ground.receive(UAV, b"2,uav1")  # silent long enough: a restart
+    ground.receive(UAV, DataFrame(4, 0, 100.0, bytes(size)).encode())  # resync
+    before = ground.stats()[UAV].codes[4]
+    assert (before.duplicates, before.late, before.resyncs, before.drops) == (1, 1, 1, 1)
+    ground.receive(UAV, b"2,uav1b")  # renamed: code 4 retired with all its counters
+    retired = ground.stats()[UAV].retired
+    assert retired is not None
+    assert (retired.code, retired.topic, retired.type_name) == (0, "*", "")
+    assert (retired.duplicates, retired.late, retired.resyncs, retired.drops) == (1, 1, 1, 1)
+    assert retired.bad == {"bad length": 1}

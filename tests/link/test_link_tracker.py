@@ -134,3 +134,20 @@ def test_counts_equal_what_a_random_channel_did(
     assert verdicts.count(Verdict.DUPLICATE) == dups
     assert len(verdicts) - dups == len(delivered)
     assert tracker.resyncs == 0
+
+
+def test_a_frame_exactly_one_window_old_is_not_a_replay() -> None:
+    tracker = SeqTracker(replay_window=60.0, strict=True)
+    assert tracker.check(0, 100.0) is Verdict.FRESH
+    assert tracker.check(2, 160.0) is Verdict.FRESH
+    assert tracker.check(1, 100.0) is Verdict.LATE  # 60 s behind the newest: inside
+    assert tracker.check(3, 160.5) is Verdict.FRESH
+    assert tracker.check(255, 100.0) is Verdict.REPLAYED  # now 60.5 s behind
+
+
+def test_a_frame_as_old_as_the_newest_forgotten_one_is_a_replay() -> None:
+    tracker = SeqTracker(replay_window=60.0, strict=True, memory=1)
+    tracker.check(0, 100.0)
+    tracker.check(1, 101.0)  # the memory holds one frame: (0, 100.0) is forgotten
+    assert tracker.forgotten == 1
+    assert tracker.check(0, 100.0) is Verdict.REPLAYED
