@@ -410,3 +410,20 @@ def test_a_hostname_after_restart_silence_rebases_the_count(
     ground.receive(UAV, b"2,uav1")
     ground.receive(UAV, data(12, 1012.0))
     assert ground.stats()[UAV].codes[4].drops == drops
+
+
+def test_results_carry_their_frame_and_unknown_codes_are_answered_per_source(
+    typestore: Any,
+) -> None:
+    ground = registered(typestore)
+    frames = [DataFrame(4, 0, 1.0, bytes(14)), DataFrame(4, 0, 1.0, bytes(14)),
+              DataFrame(9, 0, 1.0, b"")]
+    results = [ground.receive(UAV, frame.encode()) for frame in frames]
+    assert [(r.frame, r.outcome) for r in results] == [
+        (frames[0], Outcome.SAMPLE), (frames[1], Outcome.DUPLICATE),
+        (frames[2], Outcome.UNKNOWN_CODE)]
+    ground.receive(UAV + 1, b"2,uav2")
+    assert ground.receive(UAV + 1, frames[2].encode()).replies == (b"1,\t",)  # its own answer
+    short = ground.receive(UAV, data(1, 2.0, payload=bytes(3)))
+    assert isinstance(short.frame, BadFrame) and short.frame.detail == (
+        "code 4 (pth): payload of 3 bytes, layout has 14")
