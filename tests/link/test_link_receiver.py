@@ -379,12 +379,13 @@ def test_unknown_codes_are_answered_each_and_the_reply_memory_is_least_recent_fi
     typestore: Any,
 ) -> None:
     clock = ManualClock(10.0)
-    ground = registered(typestore, clock, limits=SessionLimits(max_reply_memory=2))
+    ground = registered(typestore, clock, limits=SessionLimits(max_reply_memory=3))
     assert [ground.receive(UAV, data(0, 1.0, code=c)).replies for c in (5, 6)] == [
         (b"1,\x05",), (b"1,\x06",)]
     clock.advance(1.0)
     assert ground.receive(UAV, data(1, 2.0, code=5)).replies == (b"1,\x05",)  # 5: the newest
-    assert ground.receive(UAV, data(1, 2.0, code=7)).replies == (b"1,\x07",)  # 6 forgotten
+    for code in (7, 8):  # 8 makes room: 6, the least recent, is forgotten
+        assert ground.receive(UAV, data(1, 2.0, code=code)).replies == (bytes((49, 44, code)),)
     assert ground.receive(UAV, data(2, 2.1, code=5)).replies == ()  # 5 still remembered
     assert ground.receive(UAV, data(2, 2.1, code=6)).replies == (b"1,\x06",)
 
