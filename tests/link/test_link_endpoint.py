@@ -10,6 +10,7 @@ from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
 from uavmesh.link import (
     AckFrame,
+    DataFrame,
     HostnameFrame,
     LinkEndpoint,
     Outcome,
@@ -65,11 +66,63 @@ def test_node_without_receiver(typestore: Any) -> None:
 def test_signers_must_match(typestore: Any) -> None:
     clock = ManualClock()
     signer = Signer(bytes(16))
-    with pytest.raises(SessionError):
+    with pytest.raises(SessionError, match=r"^the receiver must use the endpoint's signer$"):
         LinkEndpoint(ReceiverSession(typestore, clock), signer=signer)
     node = LinkEndpoint(ReceiverSession(typestore, clock, signer=signer, address=1), signer=signer)
-    with pytest.raises(SessionError):
+    with pytest.raises(SessionError, match=r"^the sender must use the endpoint's signer$"):
         node.add_sender(2, SenderSession("g", clock))
     node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))
     with pytest.raises(SessionError, match="already has a sender"):
         node.add_sender(2, SenderSession("g", clock, signer=signer, address=1))
+
+
+def test_receive_payload_verifies_splits_and_stamps_packed_frames(typestore: Any) -> None:
+    signer = Signer(bytes(range(16)))
+    clock = ManualClock(50.0)
+    ground = ReceiverSession(typestore, clock, signer=signer, address=GROUND)
+    node = LinkEndpoint(ground, signer=signer)
+    uav = SenderSession("uav1", clock, signer=signer, address=UAV)
+    code = uav.add_sensor("pth", compile_layout(typestore, "environ_msgs/msg/Pth", 256, 8))
+    for raw in uav.poll():
+        for reply in node.receive(UAV, raw).replies:
+            uav.receive(GROUND, reply)
+    body = bytes(uav.layout(code).size)
+    frames = b"".join(uav.data_frame(code, 10.0 + i, body) or b"" for i in range(2))
+    results = node.receive_payload(UAV, uav.seal(frames), rx_time=12.5)
+    assert [r.outcome for r in results] == [Outcome.SAMPLE] * 2
+    assert [r.sample.rx_time for r in results if r.sample] == [12.5, 12.5]
+    [forged] = node.receive_payload(UAV + 1, uav.seal(frames))  # tags bind the source
+    assert forged.outcome is Outcome.BAD
+
+
+def test_receive_payload_routes_answers_to_the_sender(typestore: Any) -> None:
+    clock = ManualClock()
+    node = LinkEndpoint(ReceiverSession(typestore, clock))
+    down = SenderSession("ground", clock)
+    code = down.add_sensor("plan", compile_layout(typestore, "uavmesh_msgs/msg/RollPlan", 256))
+    node.add_sender(UAV, down)
+    node.poll()
+    [result] = node.receive_payload(UAV, AckFrame(code).encode(), rx_time=3.0)
+    assert result.outcome is Outcome.CONTROL and result.frame == AckFrame(code)
+    assert down.acked(code)
+
+
+def test_receive_payload_without_receiver_drops_data(typestore: Any) -> None:
+    node = LinkEndpoint()
+    [result] = node.receive_payload(1, DataFrame(4, 0, 1.0, bytes(20)).encode())
+    assert result.outcome is Outcome.CONTROL and result.frame == DataFrame(4, 0, 1.0, bytes(20))
+
+
+def test_handle_answers_with_the_frame_it_was_given(typestore: Any) -> None:
+    clock = ManualClock(5.0)
+    receiver = ReceiverSession(typestore, clock)
+    node = LinkEndpoint(receiver)
+    node.add_sender(UAV, SenderSession("ground", clock))
+    assert node.receive(UAV + 1, b"0,\x04").frame == AckFrame(4)  # no sender for it
+    assert node.receive(UAV, b"0,\x04").frame == AckFrame(4)
+    assert LinkEndpoint().receive(1, b"").frame == decode(b"")
+    node.receive(UAV, b"2,uav1")
+    pth = compile_layout(typestore, "environ_msgs/msg/Pth", 256)
+    node.receive(UAV, SpecFrame.for_layout(4, "pth", pth).encode())
+    result = node.receive(UAV, DataFrame(4, 0, 1.0, bytes(pth.size)).encode(), rx_time=2.5)
+    assert result.sample is not None and result.sample.rx_time == 2.5

@@ -19,6 +19,7 @@ from uavmesh.link import (
     Outcome,
     Reason,
     ReceiverSession,
+    SessionLimits,
     Signer,
     SpecFrame,
     UnknownSensorFrame,
@@ -308,3 +309,122 @@ def test_signed_ground(typestore: Any) -> None:
     assert ground.receive(UAV, DataFrame(4, 2, 111.0, bytes(14)).encode()).outcome is (
         Outcome.BAD)  # unsigned: bad signature
     assert ground.stats()[UAV].bad == {"replayed": 1, "bad signature": 1}
+
+
+def test_receive_payload_stamps_every_packed_sample_with_the_given_rx_time(
+    typestore: Any,
+) -> None:
+    ground = registered(typestore, ManualClock(7.0))
+    results = ground.receive_payload(UAV, data(0, 1.0) + data(1, 2.0), rx_time=3.5)
+    assert [r.sample.rx_time for r in results if r.sample] == [3.5, 3.5]
+    assert [r.sample.rx_time for r in ground.receive_payload(UAV, data(2, 3.0)) if r.sample] == [
+        7.0]
+
+
+def test_reply_memory_is_bounded_and_counted(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock(), limits=SessionLimits(max_reply_memory=2))
+    for address in (1, 2, 3, 4):
+        assert ground.receive(address, data(0, 1.0)).replies == (b"3",)
+    assert ground.guard_stats().evicted_replies == 2
+
+
+def test_a_refused_hostname_is_answered_again_once_forgotten(typestore: Any) -> None:
+    limits = SessionLimits(max_reply_memory=2, fleet_hostnames=frozenset({"uav1"}))
+    ground = ReceiverSession(typestore, ManualClock(), limits=limits)
+
+    def outcome(hostname: str) -> Outcome:
+        result = ground.receive(9, HostnameFrame(hostname).encode())
+        assert result.frame == HostnameFrame(hostname)
+        return result.outcome
+
+    assert [outcome(h) for h in ("x1", "x1", "x2", "x3")] == [
+        Outcome.REFUSED, Outcome.IGNORED, Outcome.REFUSED, Outcome.REFUSED]
+    assert outcome("x1") is Outcome.REFUSED  # the oldest, forgotten when x3 came
+    assert outcome("x3") is Outcome.IGNORED  # the newest, remembered
+
+
+def test_every_evicted_code_is_counted(typestore: Any) -> None:
+    ground = registered(typestore, limits=SessionLimits(max_codes=1))
+    layout = compile_layout(typestore, PTH, 256)
+    for code in (5, 6, 7):
+        ground.receive(UAV, SpecFrame.for_layout(code, f"t{code}", layout).encode())
+    assert sorted(ground.registrations(UAV)) == [7]
+    assert ground.guard_stats().evicted_codes == 3
+
+
+def test_each_refused_spec_is_warned_once_and_answered_with_its_frame(
+    typestore: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    ground = registered(typestore, limits=SessionLimits(refusal_burst=3, refusal_rate=0.0))
+    specs = [SpecFrame(5, PTH, "pth2", bytes(4)), SpecFrame(6, PTH, "pth3", bytes(4))]
+    with caplog.at_level(logging.DEBUG, logger="uavmesh.link.receiver"):
+        results = [ground.receive(UAV, spec.encode()) for spec in (*specs, specs[0], specs[1])]
+    assert [(r.frame, r.outcome) for r in results] == [
+        (specs[0], Outcome.REFUSED), (specs[1], Outcome.REFUSED), (specs[0], Outcome.REFUSED),
+        (specs[1], Outcome.IGNORED)]  # a burst of 3, no refill
+    refusals = [r.levelno for r in caplog.records if "refusing sensor code" in r.getMessage()]
+    assert refusals == [logging.WARNING, logging.WARNING, logging.DEBUG]
+
+
+def test_junk_from_a_stranger_is_logged_with_its_address(
+    typestore: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    ground = ReceiverSession(typestore, ManualClock())
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
+        ground.receive(9, b"\x00")
+    assert "bad frame from [0000000000000009] (no accepted hostname)" in caplog.text
+
+
+def test_unknown_codes_are_answered_each_and_the_reply_memory_is_least_recent_first(
+    typestore: Any,
+) -> None:
+    clock = ManualClock(10.0)
+    ground = registered(typestore, clock, limits=SessionLimits(max_reply_memory=3))
+    assert [ground.receive(UAV, data(0, 1.0, code=c)).replies for c in (5, 6)] == [
+        (b"1,\x05",), (b"1,\x06",)]
+    clock.advance(1.0)
+    assert ground.receive(UAV, data(1, 2.0, code=5)).replies == (b"1,\x05",)  # 5: the newest
+    for code in (7, 8):  # 8 makes room: 6, the least recent, is forgotten
+        assert ground.receive(UAV, data(1, 2.0, code=code)).replies == (bytes((49, 44, code)),)
+    assert ground.receive(UAV, data(2, 2.1, code=5)).replies == ()  # 5 still remembered
+    assert ground.receive(UAV, data(2, 2.1, code=6)).replies == (b"1,\x06",)
+
+
+def test_a_hostname_again_or_renamed_within_the_allow_list(typestore: Any) -> None:
+    limits = SessionLimits(fleet_hostnames=frozenset({"uav1", "uav2"}))
+    ground = ReceiverSession(typestore, ManualClock(), limits=limits)
+    for hostname in ("uav1", "uav1", "uav2"):
+        result = ground.receive(UAV, HostnameFrame(hostname).encode())
+        assert (result.frame, result.outcome) == (HostnameFrame(hostname), Outcome.HOSTNAME)
+    assert ground.hostname(UAV) == "uav2"
+
+
+@pytest.mark.parametrize(("silence", "drops"), [(2.0, 0), (1.5, 2)])
+def test_a_hostname_after_restart_silence_rebases_the_count(
+    typestore: Any, silence: float, drops: int
+) -> None:
+    clock = ManualClock(1000.0)
+    ground = registered(typestore, clock)
+    for seq in range(10):
+        ground.receive(UAV, data(seq, 1000.0 + seq))
+    clock.advance(silence)  # exactly restart_silence (2 s) is a restart; less is not
+    ground.receive(UAV, b"2,uav1")
+    ground.receive(UAV, data(12, 1012.0))
+    assert ground.stats()[UAV].codes[4].drops == drops
+
+
+def test_results_carry_their_frame_and_unknown_codes_are_answered_per_source(
+    typestore: Any,
+) -> None:
+    ground = registered(typestore)
+    frames = [DataFrame(4, 0, 1.0, bytes(14)), DataFrame(4, 0, 1.0, bytes(14)),
+              DataFrame(9, 0, 1.0, b"")]
+    results = [ground.receive(UAV, frame.encode()) for frame in frames]
+    assert [(r.frame, r.outcome) for r in results] == [
+        (frames[0], Outcome.SAMPLE), (frames[1], Outcome.DUPLICATE),
+        (frames[2], Outcome.UNKNOWN_CODE)]
+    ground.receive(UAV + 1, b"2,uav2")
+    assert ground.receive(UAV + 1, frames[2].encode()).replies == (b"1,\t",)  # its own answer
+    short = ground.receive(UAV, data(1, 2.0, payload=bytes(3)))
+    assert isinstance(short.frame, BadFrame) and short.frame.detail == (
+        "code 4 (pth): payload of 3 bytes, layout has 14")
