@@ -7,6 +7,7 @@ the pacer reads its latency and queueing signals.
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import threading
 from collections.abc import Sequence
@@ -59,7 +60,8 @@ class LinkMonitor:
         aircraft: the median of its last ``recent`` delays minus a low quantile of all it
         keeps (what piles up anywhere between sensor and store: the pacer's ground signal)."""
         with self._lock:
-            excess = [statistics.median(list(c.delays)[-recent:]) - (c.delay_quantile(25.0) or 0.0)
+            excess = [statistics.median(itertools.islice(reversed(c.delays), recent))
+                      - (c.delay_quantile(25.0) or 0.0)
                       for c in self._uavs.values() if len(c.delays) >= recent]
         return float(max(excess, default=0.0))
 
