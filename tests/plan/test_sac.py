@@ -154,6 +154,25 @@ def test_resume_continues_from_checkpoint(trained: Path, tmp_path: Path) -> None
         assert [g["lr"] for g in optimizer.param_groups] == [2e-4]
 
 
+def test_sb3_statistics_stay_in_the_run_directory(
+    trained: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import shutil
+    import tempfile
+
+    temp = tmp_path / "system-temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    assert (trained / "sb3" / "from-step-000000000" / "progress.csv").is_file()
+    run = tmp_path / "copy"
+    shutil.copytree(trained, run)
+    for _ in range(2):  # the second resume starts from the same checkpoint: a new segment
+        train(tiny_config(run, steps=350), resume=True)  # no checkpoint at 350 (every 150)
+    segments = sorted(p.name for p in (run / "sb3").iterdir())
+    assert segments == ["from-step-000000000", "from-step-000000300", "from-step-000000300-2"]
+    assert not list(temp.iterdir())
+
+
 def test_resume_without_checkpoint_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(TrainConfigError, match="no checkpoint"):
         train(tiny_config(tmp_path / "empty"), resume=True)

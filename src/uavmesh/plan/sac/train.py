@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.utils import FloatSchedule, update_learning_rate
 from tqdm import tqdm
 
@@ -41,6 +42,7 @@ EVAL_FILE = "eval.jsonl"
 CHECKPOINTS = "checkpoints"
 BEST_MODEL = "best.zip"
 DAGGER_FILE = "dagger.jsonl"
+SB3_LOGS = "sb3"
 
 
 @dataclass(frozen=True)
@@ -265,6 +267,20 @@ def _teach(model: SAC, config: TrainConfig) -> DemoStats:
     return stats
 
 
+def _log_updates(model: SAC, out: Path) -> None:
+    """SB3's own statistics (losses, entropy coefficient, fps) into the run directory, one
+    CSV per training segment: SB3's default logger would leave an empty ``SB3-<time>`` folder
+    in the system's temp directory on every run, and its CSV writer truncates an existing file.
+    """
+    name = f"from-step-{model.num_timesteps:09d}"
+    folder = out / SB3_LOGS / name
+    again = 1
+    while folder.exists():  # resumed from the same checkpoint as an earlier segment
+        again += 1
+        folder = out / SB3_LOGS / f"{name}-{again}"
+    model.set_logger(configure(str(folder), ["csv"]))
+
+
 def latest_checkpoint(out: Path) -> Path | None:
     found = sorted((out / CHECKPOINTS).glob("step_*.zip"))
     return found[-1] if found else None
@@ -304,6 +320,7 @@ def train(config: TrainConfig, resume: bool = False) -> TrainResult:
         callback.evaluate()  # step 0: the warm-started policy before SAC fine-tuning
     remaining = config.steps - model.num_timesteps
     if remaining > 0:
+        _log_updates(model, config.out)
         model.learn(remaining, callback=callback, reset_num_timesteps=checkpoint is None)
     model.save(config.out / "final.zip")
     if callback.best is None:
