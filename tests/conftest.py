@@ -21,3 +21,13 @@ def xbee_url(request: pytest.FixtureRequest) -> str:
     if not port:
         pytest.skip("no real XBee: pass --xbee-port /dev/ttyUSB0")
     return f"xbee://{port}?baud={request.config.getoption('--xbee-baud')}"
+
+
+def pytest_terminal_summary(
+    terminalreporter: pytest.TerminalReporter, exitstatus: int, config: pytest.Config
+) -> None:
+    """Name the random test order's seed at the end, where ``-q`` runs (CI) still show it, so
+    an order-dependent failure can be replayed."""
+    seed = getattr(config.option, "randomly_seed", None)
+    if isinstance(seed, int):
+        terminalreporter.write_line(f"test order: replay with --randomly-seed={seed}")
