@@ -251,3 +251,83 @@ def test_json_value_names_non_finite_floats_and_passes_the_rest(value: object,
 def test_bad_frame_text_is_reason_then_detail() -> None:
     assert str(BadFrame(Reason.SHORT, "3 bytes")) == "short: 3 bytes"
     assert str(BadFrame(Reason.EMPTY)) == "empty"
+
+
+# -- exact texts: what a refused frame or field says, and where -----------------------------
+
+
+@pytest.mark.parametrize(
+    ("raw", "detail"),
+    [
+        (b"\x02", "byte 0 is 2, reserved"),
+        (b"3\x00", "unknown-hostname frame of 2 bytes, expected 1"),
+        (b"0", "ack/spec frame of 1 bytes"),
+        (b"0;\x04", "ack/spec frame: byte 1 is 0x3b, expected ','"),  # byte 2 is 0x04
+        (b"1.\x04", "unknown-sensor frame: byte 1 is 0x2e, expected ','"),
+        (b"0,4,a/b,p\xfft,1a2b3c4d", "spec is not ASCII"),
+        (b"0,4,a/b,t,1a2b3c4d,x", "spec has 5 fields, expected 4"),
+        (b"0,123456789,a/b,t,1a2b3c4d", "spec code '12345678' is not a decimal 4-255"),
+        (b"0,48,a/b,t,1a2b3c4d", "spec for code 48, not a sensor code"),
+        (b"0,4,Pth,t,1a2b3c4d", "spec type 'Pth' is not a type name"),
+        (b"0,4,a/b,,1a2b3c4d", "spec topic '' is not valid"),
+        (b"0,4,a/b,t,0123456789abcdef01",
+         "spec digest '0123456789abcdef' is not 8 lower-case hex"),
+        (b"2", "hostname frame of 1 byte"),
+        (b"2x", "hostname frame: byte 1 is 0x78, expected ','"),
+        (b"2,\xc3\xa9", "hostname is not ASCII"),
+        (b"2,uav 1", "hostname 'uav 1' is not valid"),
+        (b"\x04\x00" + struct.pack("<d", float("inf")), "data frame GPS time is inf"),
+    ],
+)
+def test_bad_frames_say_what_and_where(raw: bytes, detail: str) -> None:
+    result = decode(raw)
+    assert isinstance(result, BadFrame) and result.detail == detail
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: AckFrame(3), r"^3 is not a sensor code \(4-255 except 48-51\)$"),
+        (lambda: AckFrame(4.0), r"^4\.0 is not a sensor code \(4-255 except 48-51\)$"),
+        (lambda: UnknownSensorFrame("4"), r"^'4' is not a sensor code \(4-255 except 48-51\)$"),
+        (lambda: AckFrame(True), r"^True is not a sensor code \(4-255 except 48-51\)$"),
+        (lambda: SpecFrame(4, "a b/c", "t", DIGEST), r"^type 'a b/c' is not a ROS 2 type name$"),
+        (lambda: SpecFrame(4, "a/b", "t,u", DIGEST),
+         r"^topic 't,u' must match \[A-Za-z0-9_\./-\]\{1,64\}$"),
+        (lambda: SpecFrame(4, "a/b", "t", b"\x00\x01\x02"),
+         r"^digest must be 4 bytes, got b'\\x00\\x01\\x02'$"),
+        (lambda: HostnameFrame("uav 1"),
+         r"^hostname 'uav 1' must match \[A-Za-z0-9_\./-\]\{1,64\}$"),
+        (lambda: DataFrame(4, 256, 0.0, b""), r"^seq 256 must be an integer in 0-255$"),
+        (lambda: DataFrame(4, True, 0.0, b""), r"^seq True must be an integer in 0-255$"),
+        (lambda: DataFrame(4, 7.0, 0.0, b""), r"^seq 7\.0 must be an integer in 0-255$"),
+        (lambda: DataFrame(4, 0, True, b""), r"^GPS time True must be a number of seconds$"),
+        (lambda: DataFrame(4, 0, "1.0", b""), r"^GPS time '1\.0' must be a number of seconds$"),
+        (lambda: DataFrame(4, 0, float("nan"), b""), r"^GPS time nan must be finite$"),
+        (lambda: DataFrame(4, 0, 0.0, "text"), r"^payload must be bytes$"),
+    ],
+)
+def test_invalid_fields_are_named_exactly(build: object, message: str) -> None:
+    with pytest.raises(FrameError, match=message):
+        build()  # type: ignore[operator]
+
+
+def test_type_names_up_to_128_characters_are_valid() -> None:
+    from uavmesh.link.frames import MAX_TYPE, valid_type_name
+
+    name = "p/" + "T" * (MAX_TYPE - 2)
+    assert len(name) == 128 and valid_type_name(name)
+    assert SpecFrame(4, name, "t", DIGEST).type_name == name
+    assert not valid_type_name(name + "x")
+
+
+def test_signing_without_an_address_is_refused_with_its_reason() -> None:
+    from uavmesh.link import Signer
+
+    signer = Signer(bytes(16))
+    with pytest.raises(FrameError,
+                       match=r"^signing needs the sender's own 64-bit address \(source\)$"):
+        encode(AckFrame(4), signer=signer)
+    with pytest.raises(FrameError,
+                       match=r"^verifying a signature needs the radio's source address$"):
+        decode(b"0,\x04" + bytes(8), signer=signer)
