@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import random
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -151,3 +152,88 @@ def test_a_frame_as_old_as_the_newest_forgotten_one_is_a_replay() -> None:
     tracker.check(1, 101.0)  # the memory holds one frame: (0, 100.0) is forgotten
     assert tracker.forgotten == 1
     assert tracker.check(0, 100.0) is Verdict.REPLAYED
+
+
+# -- bounds, defaults and the edges of each rule ------------------------------------------
+
+
+def test_window_and_memory_must_be_positive() -> None:
+    for bad in ({"replay_window": 0.0}, {"replay_window": -1.0}, {"memory": 0}):
+        with pytest.raises(ValueError, match=r"^replay_window and memory must be positive$"):
+            SeqTracker(**bad)  # type: ignore[arg-type]
+    assert SeqTracker(replay_window=0.5, memory=1).replay_window == 0.5
+
+
+def test_default_window_is_60_s() -> None:
+    tracker = SeqTracker(strict=True)
+    tracker.check(0, 100.0)
+    tracker.check(2, 160.5)
+    assert tracker.check(1, 100.0) is Verdict.REPLAYED  # 60.5 s behind the newest
+
+
+def test_default_memory_holds_1024_frames() -> None:
+    tracker = SeqTracker()
+    feed(tracker, list(range(1024)), period=0.01)
+    assert tracker.forgotten == 0
+    feed(tracker, [1024], period=0.01)
+    assert tracker.forgotten == 1
+
+
+def test_a_frame_forgotten_at_the_window_edge_counts_as_forgotten() -> None:
+    tracker = SeqTracker(replay_window=1.0, strict=True, memory=1)
+    tracker.check(0, 100.0)
+    tracker.check(1, 101.0)  # (0, 100.0) leaves the full memory exactly one window old
+    assert tracker.forgotten == 1
+    assert tracker.check(0, 100.0) is Verdict.REPLAYED
+
+
+def test_every_resync_and_late_frame_is_counted() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [10, 11])
+    tracker.check(0, 5.0)  # seq back, time on: restart 1
+    tracker.check(0, 6.0)  # same seq as the newest, later time: restart 2
+    assert (tracker.resyncs, tracker.drops) == (2, 0)
+    tracker.expect_restart()
+    tracker.check(100, 7.0)  # restart 3, expected
+    assert tracker.resyncs == 3
+    feed(tracker, [103, 104, 101, 102], period=0.0)  # placed by seq: times are equal (0.0)
+    assert (tracker.late, tracker.drops) == (2, 0)
+
+
+def test_seq_back_at_the_same_time_is_late_not_a_restart() -> None:
+    tracker = SeqTracker()
+    tracker.check(5, 1.0)
+    assert tracker.check(3, 1.0) is Verdict.LATE  # two samples may share a stamp
+    assert (tracker.resyncs, tracker.drops, tracker.late) == (0, 1, 1)
+
+
+def test_an_old_seq_seen_again_at_another_time_changes_no_count() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [0, 3, 1])  # 1 fills its gap: 2 is missing
+    assert tracker.drops == 1
+    assert tracker.check(1, 0.05) is Verdict.LATE  # a new (seq, time), gap already filled
+    assert tracker.check(0, 0.05) is Verdict.LATE  # the lowest seq again
+    assert (tracker.drops, tracker.late) == (1, 3)
+
+
+def test_a_gap_128_behind_the_newest_is_still_filled() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [0, 100, 200])  # 1-99 and 101-199 missing
+    assert tracker.drops == 198
+    assert tracker.check(72, 7.2) is Verdict.LATE  # 72 = 200 - 128: the oldest gap kept open
+    assert tracker.drops == 197
+
+
+def test_a_frame_128_before_the_first_extends_the_span() -> None:
+    tracker = SeqTracker()
+    tracker.check(200, 20.0)
+    assert tracker.check(72, 7.2) is Verdict.LATE
+    assert tracker.drops == 127  # 73-199
+
+
+def test_pruned_gaps_keep_the_one_128_behind() -> None:
+    tracker = SeqTracker()
+    feed(tracker, [0, 127, 254, 381])  # 378 missing: only those >= 381 - 128 are kept open
+    assert tracker.drops == 378
+    assert tracker.check(253, 25.3) is Verdict.LATE
+    assert tracker.drops == 377
