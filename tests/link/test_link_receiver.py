@@ -19,6 +19,7 @@ from uavmesh.link import (
     Outcome,
     Reason,
     ReceiverSession,
+    SessionError,
     SessionLimits,
     Signer,
     SpecFrame,
@@ -30,6 +31,7 @@ from uavmesh.msgs import load_typestore
 
 UAV = 0x0013A20040000001
 PTH = "environ_msgs/msg/Pth"
+DIGEST = bytes.fromhex("1a2b3c4d")
 
 
 def registered(typestore: Any, clock: ManualClock | None = None, **kwargs: Any) -> ReceiverSession:
@@ -428,3 +430,83 @@ def test_results_carry_their_frame_and_unknown_codes_are_answered_per_source(
     short = ground.receive(UAV, data(1, 2.0, payload=bytes(3)))
     assert isinstance(short.frame, BadFrame) and short.frame.detail == (
         "code 4 (pth): payload of 3 bytes, layout has 14")
+
+
+def test_a_signed_session_needs_its_own_address(typestore: Any) -> None:
+    with pytest.raises(SessionError, match=r"^a signed session needs its own radio address$"):
+        ReceiverSession(typestore, ManualClock(), signer=Signer(bytes(16)))
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_a_digest_mismatch_names_both_digests_the_max_payload_and_the_signing(
+    typestore: Any, caplog: pytest.LogCaptureFixture, signed: bool
+) -> None:
+    signer = Signer(bytes(range(16))) if signed else None
+    ground = ReceiverSession(typestore, ManualClock(), signer=signer, address=0xFF)
+
+    def send(frame: Any) -> Any:
+        return ground.receive(UAV, encode(frame, source=UAV, signer=signer))
+
+    send(HostnameFrame("uav1"))
+    ours = compile_layout(typestore, PTH, 256, trailer=8 if signed else 0).digest_hex
+    with caplog.at_level(logging.WARNING, logger="uavmesh.link.receiver"):
+        assert send(SpecFrame(4, PTH, "pth", DIGEST)).outcome is Outcome.REFUSED
+    line = caplog.records[-1].getMessage()
+    signing = "signed" if signed else "unsigned"
+    assert line.endswith(
+        f": digest mismatch: sender 1a2b3c4d, ground {ours} for max payload 256 ({signing});"
+        " the two sides disagree on the message definition, or on max payload or signing")
+
+
+def test_the_default_replay_window_is_60_s(typestore: Any) -> None:
+    signer = Signer(bytes(range(16)))
+    ground = ReceiverSession(typestore, ManualClock(), signer=signer, address=0xFF)
+
+    def send(frame: Any) -> Any:
+        return ground.receive(UAV, encode(frame, source=UAV, signer=signer))
+
+    send(HostnameFrame("uav1"))
+    send(SpecFrame.for_layout(4, "pth", compile_layout(typestore, PTH, 256, trailer=8)))
+    assert send(DataFrame(4, 0, 100.0, bytes(14))).outcome is Outcome.SAMPLE
+    assert send(DataFrame(4, 2, 160.5, bytes(14))).outcome is Outcome.SAMPLE
+    replayed = send(DataFrame(4, 1, 100.0, bytes(14)))  # 60.5 s behind the newest
+    assert replayed.outcome is Outcome.BAD and replayed.frame.reason is Reason.REPLAYED  # type: ignore[union-attr]
+
+
+def test_every_result_carries_the_frame_it_is_about(typestore: Any) -> None:
+    limits = SessionLimits(fleet_addresses=frozenset({UAV}))
+    ground = registered(typestore, limits=limits)
+    outsider, ack = HostnameFrame("uav9"), AckFrame(4)
+    assert (ground.handle(UAV + 5, outsider).frame, ground.handle(UAV + 5, outsider).outcome) == (
+        outsider, Outcome.IGNORED)
+    spec = SpecFrame.for_layout(5, "pth5", compile_layout(typestore, PTH, 256))
+    for frame, outcome in ((ack, Outcome.CONTROL), (spec, Outcome.REGISTERED)):
+        result = ground.handle(UAV, frame)
+        assert (result.frame, result.outcome) == (frame, outcome)
+
+
+def test_a_strangers_frames_come_back_in_their_results(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock())
+    sample, ack = DataFrame(4, 0, 1.0, bytes(14)), AckFrame(4)
+    result = ground.handle(UAV, sample)
+    assert (result.frame, result.outcome, result.replies) == (
+        sample, Outcome.UNKNOWN_SOURCE, (b"3",))
+    result = ground.handle(UAV, ack)
+    assert (result.frame, result.outcome, result.replies) == (ack, Outcome.CONTROL, ())
+    assert ground.stranger_stats().frames == 2 and ground.stats() == {}
+
+
+def test_refused_hostnames_count_as_strangers_frames(typestore: Any) -> None:
+    limits = SessionLimits(fleet_hostnames=frozenset({"uav1"}))
+    ground = ReceiverSession(typestore, ManualClock(), limits=limits)
+    for _ in range(3):
+        ground.receive(UAV, b"2,uav9")
+    assert ground.stranger_stats().frames == 3 and ground.stats() == {}
+
+
+def test_a_full_reply_memory_forgets_its_oldest_entry(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock(), limits=SessionLimits(max_reply_memory=2))
+    for address in (1, 2, 3):  # all within one reply interval: 1 is forgotten for 3
+        assert ground.receive(address, data(0, 1.0)).replies == (b"3",)
+    assert ground.receive(2, data(1, 1.1)).replies == ()  # remembered
+    assert ground.receive(1, data(1, 1.1)).replies == (b"3",)  # forgotten: answered again

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from uavmesh.codec import Layout, compile_layout
 from uavmesh.link.refusals import SUGGESTION_INTERVAL_S, TypeResolver
 
 
@@ -48,3 +49,21 @@ def test_suggestions_are_logged_at_most_once_per_interval(
         resolver.layout("environ_msgs/msg/Ptk", SUGGESTION_INTERVAL_S)  # one interval later
     assert caplog.text.count("did you mean") == 2
     assert "Pti" not in caplog.text
+
+
+def test_a_known_type_is_compiled_once(typestore: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    resolver = TypeResolver(typestore, 256, 0, max_refused=2)
+    looked_up = counting(resolver, monkeypatch)
+    first = resolver.layout("environ_msgs/msg/Pth", 0.0)
+    assert isinstance(first, Layout)
+    assert resolver.layout("environ_msgs/msg/Pth", 1.0) is first
+    assert looked_up == ["environ_msgs/msg/Pth"]
+
+
+def test_layouts_leave_room_for_the_signature_trailer(typestore: Any) -> None:
+    imu = "sensor_msgs/msg/Imu"  # truncated to fit: the trailer's 8 bytes cut it shorter
+    layout = TypeResolver(typestore, 256, 8, max_refused=2).layout(imu, 0.0)
+    assert isinstance(layout, Layout)
+    assert layout.digest == compile_layout(typestore, imu, 256, 8).digest
+    assert layout.size == compile_layout(typestore, imu, 256, 8).size < compile_layout(
+        typestore, imu, 256, 0).size

@@ -423,3 +423,15 @@ def test_ignored_and_bad_frames_are_counted(typestore: Any) -> None:
         uav.receive(GROUND, raw)
     stats = uav.stats()
     assert stats.ignored == 2 and stats.bad == {"empty": 2}
+
+
+def test_every_frame_from_another_than_the_peer_is_counted(typestore: Any) -> None:
+    uav = session(typestore, ManualClock(), "pth", peer=GROUND)
+    for _ in range(3):
+        assert uav.receive(GROUND + 1, AckFrame(4).encode()) == []
+    assert uav.stats().ignored == 3 and not uav.acked(4)
+
+
+def test_backoff_with_a_huge_factor_reaches_its_cap_without_overflow() -> None:
+    # 1e150 ** 3 overflows a float: the attempt is clamped one past the one reaching the cap
+    assert Backoff(base=1.0, factor=1e150, cap=10.0, jitter=0.0).nominal(50) == 10.0

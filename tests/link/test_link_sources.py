@@ -7,7 +7,8 @@ from typing import Any
 
 from uavmesh.clock import ManualClock
 from uavmesh.codec import compile_layout
-from uavmesh.link import DataFrame, Outcome, ReceiverSession, SpecFrame
+from uavmesh.link import DataFrame, Outcome, ReceiverSession, SessionLimits, SpecFrame
+from uavmesh.link.sources import STRANGERS, SourceState
 
 UAV, OTHER, NEWCOMER = 0x0013A20040000001, 0x0013A20040000002, 0x0013A20040000003
 PTH = "environ_msgs/msg/Pth"
@@ -95,3 +96,42 @@ def test_every_counter_of_a_code_survives_its_re_registration(typestore: Any) ->
     assert (retired.code, retired.topic, retired.type_name) == (0, "*", "")
     assert (retired.duplicates, retired.late, retired.resyncs, retired.drops) == (1, 1, 1, 1)
     assert retired.bad == {"bad length": 1}
+
+
+def test_a_source_is_named_by_hostname_and_address() -> None:
+    assert SourceState(STRANGERS).name() == "unregistered sources"
+    assert SourceState(UAV).name() == "[0013A20040000001]"
+    assert SourceState(UAV, "uav1").name() == "uav1 [0013A20040000001]"
+
+
+def test_the_strangers_bucket_has_the_strangers_address(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock())
+    ground.receive(UAV, b"\x00")
+    stats = ground.stranger_stats()
+    assert (stats.address, stats.hostname, stats.frames) == (STRANGERS, None, 1)
+
+
+def test_a_renamed_source_is_found_by_its_new_hostname_only(typestore: Any) -> None:
+    ground = ReceiverSession(typestore, ManualClock())
+    ground.receive(UAV, b"2,uav1")
+    ground.receive(UAV, b"2,uav2")
+    assert ground.address_of("uav1") is None and ground.address_of("uav2") == UAV
+
+
+def hostnames_after(typestore: Any, newcomer_at: float, ttl: float = 10.0) -> list[str | None]:
+    """UAV says its hostname at 0 and 1, OTHER at 5, NEWCOMER at ``newcomer_at``."""
+    clock = ManualClock(0.0)
+    ground = ReceiverSession(typestore, clock, limits=SessionLimits(unregistered_ttl=ttl))
+    for at, address, frame in ((0.0, UAV, b"2,uav1"), (1.0, UAV, b"2,uav1"),
+                               (5.0, OTHER, b"2,other"), (newcomer_at, NEWCOMER, b"2,new")):
+        clock.set(at)
+        ground.receive(address, frame)
+    return [ground.hostname(a) for a in (UAV, OTHER, NEWCOMER)]
+
+
+def test_a_source_without_sensors_expires_exactly_ttl_after_it_was_last_seen(
+    typestore: Any,
+) -> None:
+    assert hostnames_after(typestore, 10.9) == ["uav1", "other", "new"]
+    assert hostnames_after(typestore, 11.0) == [None, "other", "new"]  # idle 10 s since 1.0
+    assert hostnames_after(typestore, 15.0) == [None, None, "new"]
