@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 from typing import Any
 
 import pytest
@@ -432,6 +433,15 @@ def test_every_frame_from_another_than_the_peer_is_counted(typestore: Any) -> No
     assert uav.stats().ignored == 3 and not uav.acked(4)
 
 
-def test_backoff_with_a_huge_factor_reaches_its_cap_without_overflow() -> None:
-    # 1e150 ** 3 overflows a float: the attempt is clamped one past the one reaching the cap
-    assert Backoff(base=1.0, factor=1e150, cap=10.0, jitter=0.0).nominal(50) == 10.0
+@pytest.mark.parametrize("factor", [1e150, 1e200, 1e300])
+def test_backoff_with_a_huge_factor_reaches_its_cap_without_overflow(factor: float) -> None:
+    backoff = Backoff(base=1.0, factor=factor, cap=10.0, jitter=0.0)
+    assert [backoff.nominal(a) for a in (0, 1, 2, 3, 10**6)] == [1.0, 10.0, 10.0, 10.0, 10.0]
+
+
+def test_backoff_is_capped_only_after_the_attempt_that_reaches_the_cap() -> None:
+    # log10 of a cap one ulp above 1000 rounds to just under 3: attempt 3 still computes
+    # 10 ** 3 = 1000.0, a hair under the cap; attempt 4 is past it.
+    cap = math.nextafter(1000.0, math.inf)
+    backoff = Backoff(base=1.0, factor=10.0, cap=cap, jitter=0.0)
+    assert [backoff.nominal(a) for a in (2, 3, 4)] == [100.0, 1000.0, cap]

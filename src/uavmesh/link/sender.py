@@ -75,8 +75,10 @@ class Backoff:
 
     def nominal(self, attempt: int) -> float:
         """The un-jittered delay after send number ``attempt`` (0 = the first send)."""
-        if self.factor > 1:  # past the attempt that reaches the cap, the cap (and no overflow)
-            attempt = min(attempt, math.ceil(math.log(self.cap / self.base, self.factor)) + 1)
+        # Past the attempt that reaches the cap, the cap: factor ** attempt is not computed
+        # there (with a factor over ~1e154 it overflows a float from the second attempt on).
+        if self.factor > 1 and attempt > math.ceil(math.log(self.cap / self.base, self.factor)):
+            return self.cap
         return min(self.cap, self.base * self.factor**attempt)
 
     def delay(self, attempt: int, rng: random.Random) -> float:
