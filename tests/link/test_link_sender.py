@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 from typing import Any
 
 import pytest
@@ -423,3 +424,24 @@ def test_ignored_and_bad_frames_are_counted(typestore: Any) -> None:
         uav.receive(GROUND, raw)
     stats = uav.stats()
     assert stats.ignored == 2 and stats.bad == {"empty": 2}
+
+
+def test_every_frame_from_another_than_the_peer_is_counted(typestore: Any) -> None:
+    uav = session(typestore, ManualClock(), "pth", peer=GROUND)
+    for _ in range(3):
+        assert uav.receive(GROUND + 1, AckFrame(4).encode()) == []
+    assert uav.stats().ignored == 3 and not uav.acked(4)
+
+
+@pytest.mark.parametrize("factor", [1e150, 1e200, 1e300])
+def test_backoff_with_a_huge_factor_reaches_its_cap_without_overflow(factor: float) -> None:
+    backoff = Backoff(base=1.0, factor=factor, cap=10.0, jitter=0.0)
+    assert [backoff.nominal(a) for a in (0, 1, 2, 3, 10**6)] == [1.0, 10.0, 10.0, 10.0, 10.0]
+
+
+def test_backoff_is_capped_only_after_the_attempt_that_reaches_the_cap() -> None:
+    # log10 of a cap one ulp above 1000 rounds to just under 3: attempt 3 still computes
+    # 10 ** 3 = 1000.0, a hair under the cap; attempt 4 is past it.
+    cap = math.nextafter(1000.0, math.inf)
+    backoff = Backoff(base=1.0, factor=10.0, cap=cap, jitter=0.0)
+    assert [backoff.nominal(a) for a in (2, 3, 4)] == [100.0, 1000.0, cap]
