@@ -170,7 +170,8 @@ def _loss_run(seed: int, relay: bool, n: int, harness: Harness) -> tuple[float, 
     for i in range(n):
         uav.send_data_async_64(dest, i.to_bytes(2, "big") + b"m" * 30)
     flows = lambda: mesh.counters().flows.get(("uav1", "ground"))  # noqa: E731
-    assert wait_until(lambda: (f := flows()) is not None and f.delivered + f.lost == n, 60)
+    settled = wait_until(lambda: (f := flows()) is not None and f.delivered + f.lost == n, 60)
+    assert settled, f"not every send settled in 60 s: {mesh.counters().as_dict()}"
     flow = flows()
     assert flow is not None
     wait_until(lambda: len(received) == flow.delivered, 30)
