@@ -5,13 +5,16 @@ on an idle machine and with two busy-loop processes beside it, runs the mission 
 (the default: the clock slows while the pipeline falls behind) and with ``--fixed-speed``
 (the baseline, measured in the same run). Prints one JSON object per mission: speed
 achieved, wall time, uplink delay p50/p95 (worst aircraft), plans applied, aircraft that left
-the map. ``--quick``: 3 UAVs, 40 simulated s, paced and fixed, idle and loaded.
+the map, and the machine's load average as it ended (``load_avg``, 1 min: wall times on a
+shared machine mean little without it). ``--quick``: 3 UAVs, 40 simulated s, paced and fixed,
+idle and loaded.
 
 Each mission runs with the fleet in the mission's process and as processes (``--processes``:
 ``uavmesh mesh`` and one ``uavmesh uav`` per aircraft), the ``fleet`` column; ``--fleet``
 picks one. ``total_wall_s`` includes the start-up (the processes' imports) and the report.
 ``--targets``: the issue's targets instead, idle, in both fleets: 3 UAVs for 300 simulated s
-as fast as the machine keeps up (``--speed max``), and 10 UAVs at ``--realtime``.
+as fast as the machine keeps up (``--speed max``), and 10 UAVs at ``--realtime``;
+``--targets --uavs 3`` runs one of them.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import argparse
 import json
 import logging
 import multiprocessing as mp
+import os
 import tempfile
 import time
 from collections.abc import Iterator
@@ -74,6 +78,7 @@ def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int,
         "plans_sent": summary["plans"]["sent"], "plans_applied": summary["plans"]["applied"],
         "left_map": sum(1 for u in per_uav if u["left_map_at"] is not None),
         "information_gain": round(result.information_gain, 4),
+        "load_avg": round(os.getloadavg()[0], 2),  # the machine's, as the mission ends
     }
 
 
@@ -86,11 +91,13 @@ def main() -> None:
     parser.add_argument("--fleet", choices=(*FLEETS, "both"), default="both")
     parser.add_argument("--targets", action="store_true",
                         help="3 UAVs 300 s at --speed max, 10 UAVs at --realtime (idle)")
+    parser.add_argument("--uavs", type=int, choices=(3, 10), default=None,
+                        help="with --targets: only the target of this many UAVs")
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     fleets = list(FLEETS) if args.fleet == "both" else [args.fleet]
     if args.targets:
-        targets(fleets, args.duration, args.seed)
+        targets(fleets, args.duration, args.seed, args.uavs)
         return
     sizes = (3,) if args.quick else (3, 10)
     duration = 40.0 if args.quick else args.duration
@@ -106,10 +113,14 @@ def main() -> None:
                           flush=True)
 
 
-def targets(fleets: list[str], realtime_duration: float, seed: int) -> None:
-    """The issue's idle targets, each fleet in turn (same run)."""
+def targets(fleets: list[str], realtime_duration: float, seed: int,
+            only: int | None = None) -> None:
+    """The issue's idle targets, each fleet in turn (same run); ``only``: the one of that
+    many UAVs."""
     runs = [(3, 300.0, MAX_SPEED, False), (10, realtime_duration, 1.0, True)]
     for uavs, duration, speed, realtime in runs:
+        if only is not None and uavs != only:
+            continue
         for fleet in fleets:
             row = fly(uavs, duration, speed, True, seed, FLEETS[fleet], realtime=realtime)
             print(json.dumps({"bench": "mission-targets", "uavs": uavs, "duration_s": duration,

@@ -63,6 +63,37 @@ def test_batch_rewards_are_the_simulators(preset: str) -> None:
         assert gains[n].sum() > 0
 
 
+def test_candidates_from_several_poses_score_as_each_alone() -> None:
+    # Near the edge and in the middle: patches with different corners, some cells off the map.
+    sim = world("uavmesh", 4, n=3)
+    for _ in range(5):
+        sim.step([0.2, -0.4, 0.0])
+    assert sim.belief is not None
+    rollout = BatchRollout(sim.preset, sim.belief.confidence, sim.wind_grid, sim.steps)
+    poses = np.array([(2.0, 3.0, 2.5), (50.0, 25.0, 0.3), (97.0, 48.0, -0.7)])
+    actions = np.clip(np.random.default_rng(2).normal(0.0, 0.7, (3, 20)), -1.0, 1.0)
+    gains, traj, _on_map = rollout.evaluate(poses, actions)
+    for n in range(3):
+        alone, alone_traj, _ = rollout.evaluate(tuple(poses[n]), actions[n : n + 1])
+        np.testing.assert_array_equal(gains[n], alone[0])
+        np.testing.assert_array_equal(traj.x[n], alone_traj.x[0])
+    assert (gains.sum(axis=1) > 0).all()
+
+
+def test_the_fleets_fallback_values_are_each_uavs() -> None:
+    sim = world("uavmesh", 5, n=3)
+    policies = [LookaheadPolicy(TINY) for _ in range(3)]
+    ctxs = [PolicyContext(sim, i, np.random.default_rng(i)) for i in range(3)]
+    planner = LookaheadPlanner(policies)
+    planner.reset(sim, ctxs)
+    for _ in range(TINY.replan_every + 2):  # plans to fall back on, partly flown
+        sim.step(planner.actions(sim, ctxs))
+    assert sim.belief is not None
+    batched = planner._fallback_values(sim, [0, 1, 2], sim.belief)
+    alone = {i: policies[i].fallback_value(sim, i, sim.belief) for i in range(3)}
+    assert batched == alone and all(v > 0 for v in alone.values())
+
+
 def test_gains_stop_at_the_episode_end_and_off_the_map() -> None:
     sim = world("thesis-2022", 2)
     sim.reset(np.random.default_rng(2), poses=[(2.0, 50.0, math.pi)])  # heading off the map

@@ -240,13 +240,17 @@ class PlannerLoop:
     def overrun(self) -> float:
         """Simulated seconds by which planning outgrows its round at the clock's rate now, with
         headroom (0 while it fits); the round in progress counts with its time so far. A lag
-        signal for the pacer, which then slows the clock before rounds start late."""
+        signal for the pacer, which then slows the clock before rounds start late.
+
+        Only the planning itself occupies the thread: the uplink's lead and the radio's
+        latency move the wake-up earlier (:meth:`_lead`) but take no time from the next
+        round, which is due ``round_s`` after this one woke; so planning fits while it takes
+        less than a round."""
         wall = self._plan_wall
         began = self._round_began
         if began is not None:
             wall = max(wall, time.perf_counter() - began)
-        need = PLAN_HEADROOM * wall * self._rate() + self._latency() + self.config.uplink_lead_s
-        return max(0.0, need - self.config.round_s)
+        return max(0.0, PLAN_HEADROOM * wall * self._rate() - self.config.round_s)
 
     def _rounds(self) -> None:
         start = self._align_up(self.picture.gps0 + FIRST_PLAN_S)

@@ -17,6 +17,7 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.errors import PolicyError
@@ -27,6 +28,8 @@ from uavmesh.plan.policies import PolicyContext
 from uavmesh.plan.sim import ExplorationSim, Observation
 
 __all__ = ["LookaheadPlanner", "LookaheadPolicy"]
+
+FloatArray = NDArray[np.float64]
 
 
 class LookaheadPolicy:
@@ -104,13 +107,17 @@ class LookaheadPolicy:
         self.plan_seconds.append(time.perf_counter() - started)
         return plan
 
+    def fallback(self, sim: ExplorationSim) -> FloatArray:
+        """The last plan's remainder and loiter (straight flight without one), ``horizon``
+        steps."""
+        actions = fallback_actions(self.plan, sim.steps - self.plan_start, self.config.horizon)
+        return np.zeros(self.config.horizon) if actions is None else actions
+
     def fallback_value(self, sim: ExplorationSim, uav: int, belief: BeliefMap) -> float:
         """Predicted reward of the last plan's remainder (and loiter) on ``belief``."""
-        actions = fallback_actions(self.plan, sim.steps - self.plan_start, self.config.horizon)
-        if actions is None:
-            actions = np.zeros(self.config.horizon)
         pose = sim.aircraft[uav].pose
-        gains, _traj, _on_map = self.rollout(sim, belief).evaluate(pose, actions[None, :])
+        actions = self.fallback(sim)[None, :]
+        gains, _traj, _on_map = self.rollout(sim, belief).evaluate(pose, actions)
         return float(gains.sum())
 
     def current_action(self, sim: ExplorationSim) -> float:
@@ -171,6 +178,24 @@ class LookaheadPlanner:
     def _keep_table(self, uav: int) -> None:
         self.table = self.policies[uav].table
 
+    def _fallback_values(
+        self, sim: ExplorationSim, live: list[int], belief: BeliefMap
+    ) -> dict[int, float]:
+        """Each live UAV's :meth:`LookaheadPolicy.fallback_value`, all scored in one batch
+        (one rollout step for the fleet, not one per UAV) where their horizons agree."""
+        if len({self.policies[i].config.horizon for i in live}) != 1:
+            values = {}
+            for i in live:
+                values[i] = self._share_table(i).fallback_value(sim, i, belief)
+                self._keep_table(i)
+            return values
+        rollout = self._share_table(live[0]).rollout(sim, belief)
+        self._keep_table(live[0])
+        actions = np.stack([self.policies[i].fallback(sim) for i in live])
+        poses = np.array([sim.aircraft[i].pose for i in live])
+        gains, _traj, _on_map = rollout.evaluate(poses, actions)
+        return {i: float(gains[row].sum()) for row, i in enumerate(live)}
+
     def _replan(
         self, sim: ExplorationSim, live: list[int], contexts: Sequence[PolicyContext]
     ) -> None:
@@ -183,10 +208,7 @@ class LookaheadPlanner:
                 self._keep_table(i)
             return
         predicted = belief.copy()
-        values = {}
-        for i in live:
-            values[i] = self._share_table(i).fallback_value(sim, i, predicted)
-            self._keep_table(i)
+        values = self._fallback_values(sim, live, predicted)
         order = sorted(live, key=lambda i: (-values[i], i))
         self.orders.append(order)
         wind = sim.wind_grid

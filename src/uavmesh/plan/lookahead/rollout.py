@@ -51,18 +51,24 @@ class Trajectories:
         return np.rint(self.x).astype(np.int64), np.rint(self.y).astype(np.int64)
 
 
-def fly(pose: tuple[float, float, float], actions: FloatArray, preset: Preset) -> Trajectories:
-    """Fly every row of ``actions`` (``(N, T)`` rolls in [-1, 1]) from ``pose``."""
+Poses = tuple[float, float, float] | FloatArray
+"""One start pose ``(x, y, psi)`` for every candidate, or an ``(N, 3)`` array: one each."""
+
+
+def fly(pose: Poses, actions: FloatArray, preset: Preset) -> Trajectories:
+    """Fly every row of ``actions`` (``(N, T)`` rolls in [-1, 1]) from ``pose`` (one for all,
+    or one per row)."""
     n, t = actions.shape
+    starts = np.broadcast_to(np.asarray(pose, dtype=np.float64), (n, 3))
     turn = preset.gravity / preset.speed * preset.dt
     dist = preset.speed * preset.dt
     rates = turn * np.tan(np.clip(actions, -1.0, 1.0) * preset.max_roll)
     xs = np.empty((n, t))
     ys = np.empty((n, t))
     ps = np.empty((n, t))
-    x = np.full(n, pose[0])
-    y = np.full(n, pose[1])
-    psi = np.full(n, pose[2])
+    x = starts[:, 0].copy()
+    y = starts[:, 1].copy()
+    psi = starts[:, 2].copy()
     for k in range(t):
         psi = (psi + rates[:, k] + math.pi) % TWO_PI - math.pi
         x = x + dist * np.cos(psi)
@@ -131,7 +137,8 @@ class BatchRollout:
     """Exact predicted rewards of a batch of roll sequences on one belief and wind.
 
     Build one per planning call (``table`` may be reused while the wind stays the same);
-    :meth:`evaluate` scores ``(N, T)`` action arrays from ``pose`` at mission step ``step``.
+    :meth:`evaluate` scores ``(N, T)`` action arrays from ``pose`` at mission step ``step``
+    (one pose for all, or one per candidate: several UAVs' candidates in one batch).
     """
 
     def __init__(
@@ -155,7 +162,7 @@ class BatchRollout:
         self._windows: dict[int, FloatArray] = {}
 
     def evaluate(
-        self, pose: tuple[float, float, float], actions: FloatArray
+        self, pose: Poses, actions: FloatArray
     ) -> tuple[FloatArray, Trajectories, NDArray[np.bool_]]:
         """``(gains (N, T), trajectories, on_map (N,))`` for every candidate.
 
@@ -175,14 +182,29 @@ class BatchRollout:
         return gains, traj, on_map
 
     def _patch(
-        self, pose: tuple[float, float, float], steps: int, n: int
-    ) -> tuple[FloatArray, int, int, int]:
-        """``(patches (N, S, S), S, x0, y0)``: the belief around the start, minus the centre."""
+        self, pose: Poses, steps: int, n: int
+    ) -> tuple[FloatArray, IntArray, IntArray]:
+        """``(patches (N, S, S), x0 (N,), y0 (N,))``: the belief around each candidate's start
+        (one patch copied for all where they share it), minus the centre."""
         reach = math.ceil(steps * self.preset.speed * self.preset.dt) + 1
         p = reach + self.half
         s = 2 * p + 1
-        c0x, c0y = round(pose[0]), round(pose[1])
-        x0, y0 = c0x - p, c0y - p
+        starts = np.asarray(pose, dtype=np.float64)
+        if starts.ndim == 1:
+            local, x0, y0 = self._local(starts, p, s)
+            patches = np.broadcast_to(local, (n, s, s)).copy()
+            return patches, np.full(n, x0), np.full(n, y0)
+        patches = np.empty((n, s, s))
+        x0s = np.empty(n, dtype=np.int64)
+        y0s = np.empty(n, dtype=np.int64)
+        for row in range(n):
+            patches[row], x0s[row], y0s[row] = self._local(starts[row], p, s)
+        return patches, x0s, y0s
+
+    def _local(self, pose: FloatArray, p: int, s: int) -> tuple[FloatArray, int, int]:
+        """The ``(S, S)`` belief around ``pose``'s cell (footprint base off the map), and its
+        corner cell."""
+        x0, y0 = round(float(pose[0])) - p, round(float(pose[1])) - p
         nx, ny = self.confidence.shape
         local = np.full((s, s), self.preset.footprint_base - self.centre)
         ax0, ax1 = max(x0, 0), min(x0 + s, nx)
@@ -190,18 +212,18 @@ class BatchRollout:
         local[ax0 - x0 : ax1 - x0, ay0 - y0 : ay1 - y0] = (
             self.confidence[ax0:ax1, ay0:ay1] - self.centre
         )
-        return np.broadcast_to(local, (n, s, s)).copy(), s, x0, y0
+        return local, x0, y0
 
     def _gains(
         self,
-        pose: tuple[float, float, float],
+        pose: Poses,
         traj: Trajectories,
         live: int,
         gains: FloatArray,
     ) -> None:
         p = self.preset
         n = traj.x.shape[0]
-        patches, _size, x0, y0 = self._patch(pose, live, n)
+        patches, x0, y0 = self._patch(pose, live, n)
         self._windows = {}
         cx_all, cy_all = traj.cells
         nx, ny = p.shape
@@ -220,7 +242,8 @@ class BatchRollout:
             rows = np.flatnonzero(todo[:, k])
             if rows.size:
                 gains[rows, k] = self._measure(
-                    patches, rows, cx_all[rows, k], cy_all[rows, k], (x0, y0), scale
+                    patches, rows, cx_all[rows, k], cy_all[rows, k], (x0[rows], y0[rows]),
+                    scale,
                 )
 
     def _measure(
@@ -229,10 +252,11 @@ class BatchRollout:
         rows: IntArray,
         cx: IntArray,
         cy: IntArray,
-        origin: tuple[int, int],
+        origin: tuple[IntArray, IntArray],
         scale: float,
     ) -> FloatArray:
-        """Measure candidate ``rows[j]`` in cell ``(cx[j], cy[j])``; return their gains.
+        """Measure candidate ``rows[j]`` in cell ``(cx[j], cy[j])`` (its patch's corner cell
+        ``origin[0][j], origin[1][j]``); return their gains.
 
         Works in the patch's frame (``z = (c - centre) / scale``): the footprint there is
         ``(base - centre) / scale + (amp / scale) ex ey``, compared with ``z`` densely; gains
