@@ -1,9 +1,11 @@
 """Batch rollout of roll sequences on the belief: poses, loiter safety and exact rewards.
 
-All candidates start from the same pose, so one local patch of the belief (the cells any
-candidate's footprints can reach within the horizon) is copied once per candidate and each
-step's footprints are gathered from and written into those patches with flat indices: one
-vectorised numpy pass per step for the whole batch, no simulator copies.
+Each candidate gets a local patch of the belief (the cells its footprints can reach within
+the horizon) around its start pose -- one patch copied for all when they share the pose, as
+one UAV's search does; the fleet's fallback plans are scored in one batch from their own
+poses -- and each step's footprints (a box as wide along each axis as they reach) are
+gathered from and written into those patches with flat indices: one vectorised numpy pass
+per step for the whole batch, no simulator copies.
 
 The reward is the environment's: step ``k`` flies (yaw first, then position, the same
 arithmetic as :meth:`~uavmesh.plan.sim.ExplorationSim.step`), decays the map, then measures
@@ -24,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from uavmesh.plan.presets import Preset
@@ -119,7 +120,10 @@ class FootprintTable:
         hx = (preset.cutoff_sigmas * np.sqrt(var[0])).astype(np.int64)
         hy = (preset.cutoff_sigmas * np.sqrt(var[1])).astype(np.int64)
         self.half = half = int(max(hx.max(), hy.max()))
-        self.reach = np.maximum(hx, hy)
+        self.reach_x = hx
+        """Per cell, the footprint's half-width along x (``ex`` is 0 beyond it); ``reach_y``
+        likewise."""
+        self.reach_y = hy
         off = np.arange(-half, half + 1, dtype=np.int64)
         sq = (off * off).astype(np.float64)
         ex = np.exp(sq[None, None, :] * (-0.5 / var[0])[:, :, None])
@@ -159,7 +163,7 @@ class BatchRollout:
             table = FootprintTable(preset, wind)
         self.table = table
         self.half = table.half
-        self._windows: dict[int, FloatArray] = {}
+        self._boxes: dict[tuple[int, int, int], IntArray] = {}
 
     def evaluate(
         self, pose: Poses, actions: FloatArray
@@ -224,7 +228,6 @@ class BatchRollout:
         p = self.preset
         n = traj.x.shape[0]
         patches, x0, y0 = self._patch(pose, live, n)
-        self._windows = {}
         cx_all, cy_all = traj.cells
         nx, ny = p.shape
         on = (cx_all >= 0) & (cx_all < nx) & (cy_all >= 0) & (cy_all < ny)
@@ -246,6 +249,15 @@ class BatchRollout:
                     scale,
                 )
 
+    def _box(self, wx: int, wy: int, size: int) -> IntArray:
+        """Flat offsets of a ``wx`` by ``wy`` box from its corner in ``(size, size)``
+        patches, row by row."""
+        box = self._boxes.get((wx, wy, size))
+        if box is None:
+            box = np.add.outer(np.arange(wx) * size, np.arange(wy)).reshape(-1)
+            self._boxes[wx, wy, size] = box
+        return box
+
     def _measure(
         self,
         patches: FloatArray,
@@ -264,11 +276,13 @@ class BatchRollout:
         """
         p = self.preset
         table = self.table
-        h = int(table.reach[cx, cy].max())
-        width = 2 * h + 1
-        lo, hi = self.half - h, self.half + h + 1
-        ex = table.ex[cx, cy, lo:hi]
-        ey = table.ey[cx, cy, lo:hi]
+        # The box is as wide along each axis as these footprints reach (often less along one
+        # axis: the wind's variances differ); beyond, ``ex``/``ey`` are 0 and raise nothing.
+        hx = int(table.reach_x[cx, cy].max())
+        hy = int(table.reach_y[cx, cy].max())
+        wx, wy = 2 * hx + 1, 2 * hy + 1
+        ex = table.ex[cx, cy, self.half - hx : self.half + hx + 1]
+        ey = table.ey[cx, cy, self.half - hy : self.half + hy + 1]
         centre = self.centre
         lift = (p.footprint_base - centre) / scale
         if scale != 1.0:
@@ -276,21 +290,20 @@ class BatchRollout:
         fz = ex[:, :, None] * ey[:, None, :]
         if lift:
             fz += lift
-        lx = cx - origin[0] - h
-        ly = cy - origin[1] - h
-        windows = self._windows.get(width)
-        if windows is None:  # views of this batch's patches, by box width
-            windows = sliding_window_view(patches, (width, width), axis=(1, 2))
-            self._windows[width] = windows
-        z = windows[rows, lx, ly]
+        # Flat indices into the patches: each row's box corner plus the box's offsets.
+        size = patches.shape[2]
+        corner = (rows * size + (cx - origin[0] - hx)) * size + (cy - origin[1] - hy)
+        cells = (corner[:, None] + self._box(wx, wy, size)).reshape(-1)
+        flat = patches.reshape(-1)
+        z = flat.take(cells)
+        fz = fz.reshape(-1)
         raised = np.flatnonzero(fz > z)
         if not raised.size:
             return np.zeros(cx.size)
-        zr = z.reshape(-1).take(raised)
-        fr = fz.reshape(-1).take(raised)
-        owner, rest = np.divmod(raised, width * width)
-        i, j = np.divmod(rest, width)
-        patches[rows[owner], lx[owner] + i, ly[owner] + j] = fr
+        zr = z.take(raised)
+        fr = fz.take(raised)
+        owner = raised // (wx * wy)
+        flat[cells.take(raised)] = fr
         if scale != 1.0:
             before = zr * scale + centre
             after = fr * scale + centre
