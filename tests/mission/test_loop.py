@@ -123,17 +123,6 @@ class SlowPlanner:
         return self.inner.plan(*args)
 
 
-def test_only_planning_time_counts_against_the_round_not_the_uplink_lead(tmp_path: Any) -> None:
-    loop, _sender, clock = make_loop(tmp_path)
-    assert loop.config.uplink_lead_s > 0.0
-    clock.rate = 24.0  # type: ignore[attr-defined]
-    # the assumed 0.05 s are 1.2 simulated s, 1.8 with headroom: within the 2-s round, though
-    # with the uplink's lead ahead of it the plan is made more than a round before it starts
-    assert loop.overrun() == 0.0
-    clock.rate = 30.0  # type: ignore[attr-defined]
-    assert loop.overrun() == pytest.approx(1.5 * 0.05 * 30.0 - 2.0)
-
-
 def test_planning_that_outgrows_its_round_at_this_rate_is_an_overrun(tmp_path: Any) -> None:
     loop, _sender, clock = make_loop(tmp_path)
     slow = SlowPlanner(loop.planner, 0.2)  # type: ignore[arg-type]

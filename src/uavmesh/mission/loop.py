@@ -242,15 +242,16 @@ class PlannerLoop:
         headroom (0 while it fits); the round in progress counts with its time so far. A lag
         signal for the pacer, which then slows the clock before rounds start late.
 
-        Only the planning itself occupies the thread: the uplink's lead and the radio's
-        latency move the wake-up earlier (:meth:`_lead`) but take no time from the next
-        round, which is due ``round_s`` after this one woke; so planning fits while it takes
-        less than a round."""
+        The uplink's lead and latency count too, though they only move the wake-up earlier:
+        measured without them (planning alone against the round), 300-s missions ran ~15 %
+        faster but had 6-13 late rounds instead of 0-2 and lost up to 8 % of their
+        information gain."""
         wall = self._plan_wall
         began = self._round_began
         if began is not None:
             wall = max(wall, time.perf_counter() - began)
-        return max(0.0, PLAN_HEADROOM * wall * self._rate() - self.config.round_s)
+        need = PLAN_HEADROOM * wall * self._rate() + self._latency() + self.config.uplink_lead_s
+        return max(0.0, need - self.config.round_s)
 
     def _rounds(self) -> None:
         start = self._align_up(self.picture.gps0 + FIRST_PLAN_S)
