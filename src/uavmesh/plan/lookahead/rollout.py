@@ -64,19 +64,14 @@ def fly(pose: Poses, actions: FloatArray, preset: Preset) -> Trajectories:
     turn = preset.gravity / preset.speed * preset.dt
     dist = preset.speed * preset.dt
     rates = turn * np.tan(np.clip(actions, -1.0, 1.0) * preset.max_roll)
-    xs = np.empty((n, t))
-    ys = np.empty((n, t))
     ps = np.empty((n, t))
-    x = starts[:, 0].copy()
-    y = starts[:, 1].copy()
     psi = starts[:, 2].copy()
-    for k in range(t):
+    for k in range(t):  # the heading wraps every step, as the simulator's does
         psi = (psi + rates[:, k] + math.pi) % TWO_PI - math.pi
-        x = x + dist * np.cos(psi)
-        y = y + dist * np.sin(psi)
-        xs[:, k] = x
-        ys[:, k] = y
         ps[:, k] = psi
+    # Positions: running sums from the start, added step by step as the simulator adds them.
+    xs = np.cumsum(np.concatenate([starts[:, :1], dist * np.cos(ps)], axis=1), axis=1)[:, 1:]
+    ys = np.cumsum(np.concatenate([starts[:, 1:2], dist * np.sin(ps)], axis=1), axis=1)[:, 1:]
     return Trajectories(xs, ys, ps)
 
 
@@ -125,16 +120,23 @@ class FootprintTable:
         likewise."""
         self.reach_y = hy
         off = np.arange(-half, half + 1, dtype=np.int64)
-        sq = (off * off).astype(np.float64)
-        ex = np.exp(sq[None, None, :] * (-0.5 / var[0])[:, :, None])
+        ex = _mirrored_gaussian(var[0], half)
         ex *= preset.footprint_amp
-        ey = np.exp(sq[None, None, :] * (-0.5 / var[1])[:, :, None])
+        ey = _mirrored_gaussian(var[1], half)
         gx = np.arange(nx)[:, None, None] + off
         gy = np.arange(ny)[None, :, None] + off
         ex[(np.abs(off) > hx[:, :, None]) | (gx < 0) | (gx >= nx)] = 0.0
         ey[(np.abs(off) > hy[:, :, None]) | (gy < 0) | (gy >= ny)] = 0.0
         self.ex = ex
         self.ey = ey
+
+
+def _mirrored_gaussian(var: FloatArray, half: int) -> FloatArray:
+    """``exp(-d² / (2 var))`` per cell for ``d`` in ``-half..half``: computed for ``d >= 0``
+    and mirrored (the same values as computing every ``d``, for half the exponentials)."""
+    d = np.arange(half + 1, dtype=np.float64)
+    side = np.exp((d * d)[None, None, :] * (-0.5 / var)[:, :, None])
+    return np.concatenate([side[:, :, :0:-1], side], axis=2)
 
 
 class BatchRollout:
