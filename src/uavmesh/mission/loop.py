@@ -240,7 +240,12 @@ class PlannerLoop:
     def overrun(self) -> float:
         """Simulated seconds by which planning outgrows its round at the clock's rate now, with
         headroom (0 while it fits); the round in progress counts with its time so far. A lag
-        signal for the pacer, which then slows the clock before rounds start late."""
+        signal for the pacer, which then slows the clock before rounds start late.
+
+        The uplink's lead and latency count too, though they only move the wake-up earlier:
+        measured without them (planning alone against the round), 300-s missions ran ~15 %
+        faster but had 6-13 late rounds instead of 0-2 and lost up to 8 % of their
+        information gain."""
         wall = self._plan_wall
         began = self._round_began
         if began is not None:

@@ -1,9 +1,11 @@
 """Batch rollout of roll sequences on the belief: poses, loiter safety and exact rewards.
 
-All candidates start from the same pose, so one local patch of the belief (the cells any
-candidate's footprints can reach within the horizon) is copied once per candidate and each
-step's footprints are gathered from and written into those patches with flat indices: one
-vectorised numpy pass per step for the whole batch, no simulator copies.
+Each candidate gets a local patch of the belief (the cells its footprints can reach within
+the horizon) around its start pose -- one patch copied for all when they share the pose, as
+one UAV's search does; the fleet's fallback plans are scored in one batch from their own
+poses -- and each step's footprints (a box as wide along each axis as they reach) are
+gathered from and written into those patches with flat indices: one vectorised numpy pass
+per step for the whole batch, no simulator copies.
 
 The reward is the environment's: step ``k`` flies (yaw first, then position, the same
 arithmetic as :meth:`~uavmesh.plan.sim.ExplorationSim.step`), decays the map, then measures
@@ -24,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from uavmesh.plan.presets import Preset
@@ -51,25 +52,26 @@ class Trajectories:
         return np.rint(self.x).astype(np.int64), np.rint(self.y).astype(np.int64)
 
 
-def fly(pose: tuple[float, float, float], actions: FloatArray, preset: Preset) -> Trajectories:
-    """Fly every row of ``actions`` (``(N, T)`` rolls in [-1, 1]) from ``pose``."""
+Poses = tuple[float, float, float] | FloatArray
+"""One start pose ``(x, y, psi)`` for every candidate, or an ``(N, 3)`` array: one each."""
+
+
+def fly(pose: Poses, actions: FloatArray, preset: Preset) -> Trajectories:
+    """Fly every row of ``actions`` (``(N, T)`` rolls in [-1, 1]) from ``pose`` (one for all,
+    or one per row)."""
     n, t = actions.shape
+    starts = np.broadcast_to(np.asarray(pose, dtype=np.float64), (n, 3))
     turn = preset.gravity / preset.speed * preset.dt
     dist = preset.speed * preset.dt
     rates = turn * np.tan(np.clip(actions, -1.0, 1.0) * preset.max_roll)
-    xs = np.empty((n, t))
-    ys = np.empty((n, t))
     ps = np.empty((n, t))
-    x = np.full(n, pose[0])
-    y = np.full(n, pose[1])
-    psi = np.full(n, pose[2])
-    for k in range(t):
+    psi = starts[:, 2].copy()
+    for k in range(t):  # the heading wraps every step, as the simulator's does
         psi = (psi + rates[:, k] + math.pi) % TWO_PI - math.pi
-        x = x + dist * np.cos(psi)
-        y = y + dist * np.sin(psi)
-        xs[:, k] = x
-        ys[:, k] = y
         ps[:, k] = psi
+    # Positions: running sums from the start, added step by step as the simulator adds them.
+    xs = np.cumsum(np.concatenate([starts[:, :1], dist * np.cos(ps)], axis=1), axis=1)[:, 1:]
+    ys = np.cumsum(np.concatenate([starts[:, 1:2], dist * np.sin(ps)], axis=1), axis=1)[:, 1:]
     return Trajectories(xs, ys, ps)
 
 
@@ -113,12 +115,14 @@ class FootprintTable:
         hx = (preset.cutoff_sigmas * np.sqrt(var[0])).astype(np.int64)
         hy = (preset.cutoff_sigmas * np.sqrt(var[1])).astype(np.int64)
         self.half = half = int(max(hx.max(), hy.max()))
-        self.reach = np.maximum(hx, hy)
+        self.reach_x = hx
+        """Per cell, the footprint's half-width along x (``ex`` is 0 beyond it); ``reach_y``
+        likewise."""
+        self.reach_y = hy
         off = np.arange(-half, half + 1, dtype=np.int64)
-        sq = (off * off).astype(np.float64)
-        ex = np.exp(sq[None, None, :] * (-0.5 / var[0])[:, :, None])
+        ex = _mirrored_gaussian(var[0], half)
         ex *= preset.footprint_amp
-        ey = np.exp(sq[None, None, :] * (-0.5 / var[1])[:, :, None])
+        ey = _mirrored_gaussian(var[1], half)
         gx = np.arange(nx)[:, None, None] + off
         gy = np.arange(ny)[None, :, None] + off
         ex[(np.abs(off) > hx[:, :, None]) | (gx < 0) | (gx >= nx)] = 0.0
@@ -127,11 +131,20 @@ class FootprintTable:
         self.ey = ey
 
 
+def _mirrored_gaussian(var: FloatArray, half: int) -> FloatArray:
+    """``exp(-d² / (2 var))`` per cell for ``d`` in ``-half..half``: computed for ``d >= 0``
+    and mirrored (the same values as computing every ``d``, for half the exponentials)."""
+    d = np.arange(half + 1, dtype=np.float64)
+    side = np.exp((d * d)[None, None, :] * (-0.5 / var)[:, :, None])
+    return np.concatenate([side[:, :, :0:-1], side], axis=2)
+
+
 class BatchRollout:
     """Exact predicted rewards of a batch of roll sequences on one belief and wind.
 
     Build one per planning call (``table`` may be reused while the wind stays the same);
-    :meth:`evaluate` scores ``(N, T)`` action arrays from ``pose`` at mission step ``step``.
+    :meth:`evaluate` scores ``(N, T)`` action arrays from ``pose`` at mission step ``step``
+    (one pose for all, or one per candidate: several UAVs' candidates in one batch).
     """
 
     def __init__(
@@ -152,10 +165,10 @@ class BatchRollout:
             table = FootprintTable(preset, wind)
         self.table = table
         self.half = table.half
-        self._windows: dict[int, FloatArray] = {}
+        self._boxes: dict[tuple[int, int, int], IntArray] = {}
 
     def evaluate(
-        self, pose: tuple[float, float, float], actions: FloatArray
+        self, pose: Poses, actions: FloatArray
     ) -> tuple[FloatArray, Trajectories, NDArray[np.bool_]]:
         """``(gains (N, T), trajectories, on_map (N,))`` for every candidate.
 
@@ -175,14 +188,29 @@ class BatchRollout:
         return gains, traj, on_map
 
     def _patch(
-        self, pose: tuple[float, float, float], steps: int, n: int
-    ) -> tuple[FloatArray, int, int, int]:
-        """``(patches (N, S, S), S, x0, y0)``: the belief around the start, minus the centre."""
+        self, pose: Poses, steps: int, n: int
+    ) -> tuple[FloatArray, IntArray, IntArray]:
+        """``(patches (N, S, S), x0 (N,), y0 (N,))``: the belief around each candidate's start
+        (one patch copied for all where they share it), minus the centre."""
         reach = math.ceil(steps * self.preset.speed * self.preset.dt) + 1
         p = reach + self.half
         s = 2 * p + 1
-        c0x, c0y = round(pose[0]), round(pose[1])
-        x0, y0 = c0x - p, c0y - p
+        starts = np.asarray(pose, dtype=np.float64)
+        if starts.ndim == 1:
+            local, x0, y0 = self._local(starts, p, s)
+            patches = np.broadcast_to(local, (n, s, s)).copy()
+            return patches, np.full(n, x0), np.full(n, y0)
+        patches = np.empty((n, s, s))
+        x0s = np.empty(n, dtype=np.int64)
+        y0s = np.empty(n, dtype=np.int64)
+        for row in range(n):
+            patches[row], x0s[row], y0s[row] = self._local(starts[row], p, s)
+        return patches, x0s, y0s
+
+    def _local(self, pose: FloatArray, p: int, s: int) -> tuple[FloatArray, int, int]:
+        """The ``(S, S)`` belief around ``pose``'s cell (footprint base off the map), and its
+        corner cell."""
+        x0, y0 = round(float(pose[0])) - p, round(float(pose[1])) - p
         nx, ny = self.confidence.shape
         local = np.full((s, s), self.preset.footprint_base - self.centre)
         ax0, ax1 = max(x0, 0), min(x0 + s, nx)
@@ -190,19 +218,18 @@ class BatchRollout:
         local[ax0 - x0 : ax1 - x0, ay0 - y0 : ay1 - y0] = (
             self.confidence[ax0:ax1, ay0:ay1] - self.centre
         )
-        return np.broadcast_to(local, (n, s, s)).copy(), s, x0, y0
+        return local, x0, y0
 
     def _gains(
         self,
-        pose: tuple[float, float, float],
+        pose: Poses,
         traj: Trajectories,
         live: int,
         gains: FloatArray,
     ) -> None:
         p = self.preset
         n = traj.x.shape[0]
-        patches, _size, x0, y0 = self._patch(pose, live, n)
-        self._windows = {}
+        patches, x0, y0 = self._patch(pose, live, n)
         cx_all, cy_all = traj.cells
         nx, ny = p.shape
         on = (cx_all >= 0) & (cx_all < nx) & (cy_all >= 0) & (cy_all < ny)
@@ -220,8 +247,18 @@ class BatchRollout:
             rows = np.flatnonzero(todo[:, k])
             if rows.size:
                 gains[rows, k] = self._measure(
-                    patches, rows, cx_all[rows, k], cy_all[rows, k], (x0, y0), scale
+                    patches, rows, cx_all[rows, k], cy_all[rows, k], (x0[rows], y0[rows]),
+                    scale,
                 )
+
+    def _box(self, wx: int, wy: int, size: int) -> IntArray:
+        """Flat offsets of a ``wx`` by ``wy`` box from its corner in ``(size, size)``
+        patches, row by row."""
+        box = self._boxes.get((wx, wy, size))
+        if box is None:
+            box = np.add.outer(np.arange(wx) * size, np.arange(wy)).reshape(-1)
+            self._boxes[wx, wy, size] = box
+        return box
 
     def _measure(
         self,
@@ -229,10 +266,11 @@ class BatchRollout:
         rows: IntArray,
         cx: IntArray,
         cy: IntArray,
-        origin: tuple[int, int],
+        origin: tuple[IntArray, IntArray],
         scale: float,
     ) -> FloatArray:
-        """Measure candidate ``rows[j]`` in cell ``(cx[j], cy[j])``; return their gains.
+        """Measure candidate ``rows[j]`` in cell ``(cx[j], cy[j])`` (its patch's corner cell
+        ``origin[0][j], origin[1][j]``); return their gains.
 
         Works in the patch's frame (``z = (c - centre) / scale``): the footprint there is
         ``(base - centre) / scale + (amp / scale) ex ey``, compared with ``z`` densely; gains
@@ -240,11 +278,13 @@ class BatchRollout:
         """
         p = self.preset
         table = self.table
-        h = int(table.reach[cx, cy].max())
-        width = 2 * h + 1
-        lo, hi = self.half - h, self.half + h + 1
-        ex = table.ex[cx, cy, lo:hi]
-        ey = table.ey[cx, cy, lo:hi]
+        # The box is as wide along each axis as these footprints reach (often less along one
+        # axis: the wind's variances differ); beyond, ``ex``/``ey`` are 0 and raise nothing.
+        hx = int(table.reach_x[cx, cy].max())
+        hy = int(table.reach_y[cx, cy].max())
+        wx, wy = 2 * hx + 1, 2 * hy + 1
+        ex = table.ex[cx, cy, self.half - hx : self.half + hx + 1]
+        ey = table.ey[cx, cy, self.half - hy : self.half + hy + 1]
         centre = self.centre
         lift = (p.footprint_base - centre) / scale
         if scale != 1.0:
@@ -252,21 +292,20 @@ class BatchRollout:
         fz = ex[:, :, None] * ey[:, None, :]
         if lift:
             fz += lift
-        lx = cx - origin[0] - h
-        ly = cy - origin[1] - h
-        windows = self._windows.get(width)
-        if windows is None:  # views of this batch's patches, by box width
-            windows = sliding_window_view(patches, (width, width), axis=(1, 2))
-            self._windows[width] = windows
-        z = windows[rows, lx, ly]
+        # Flat indices into the patches: each row's box corner plus the box's offsets.
+        size = patches.shape[2]
+        corner = (rows * size + (cx - origin[0] - hx)) * size + (cy - origin[1] - hy)
+        cells = (corner[:, None] + self._box(wx, wy, size)).reshape(-1)
+        flat = patches.reshape(-1)
+        z = flat.take(cells)
+        fz = fz.reshape(-1)
         raised = np.flatnonzero(fz > z)
         if not raised.size:
             return np.zeros(cx.size)
-        zr = z.reshape(-1).take(raised)
-        fr = fz.reshape(-1).take(raised)
-        owner, rest = np.divmod(raised, width * width)
-        i, j = np.divmod(rest, width)
-        patches[rows[owner], lx[owner] + i, ly[owner] + j] = fr
+        zr = z.take(raised)
+        fr = fz.take(raised)
+        owner = raised // (wx * wy)
+        flat[cells.take(raised)] = fr
         if scale != 1.0:
             before = zr * scale + centre
             after = fr * scale + centre
