@@ -14,7 +14,9 @@ from uavmesh.codec import Layout, compile_layout
 from uavmesh.ground import LinkEvent, Row, Sample, open_store
 from uavmesh.ground.errors import StoreError, StoreMissingError, StoreUrlError
 from uavmesh.ground.store import Store, parse_url
+from uavmesh.ground.store.sqlite import SqliteStore
 from uavmesh.ground.store.tables import MAX_IDENTIFIER, TableSpec
+from uavmesh.ground.store.url import StoreUrl
 from uavmesh.msgs import load_typestore
 
 from .helpers import pth_sample, pth_series, write_msg_dir
@@ -205,6 +207,14 @@ def test_parse_url() -> None:
     for bad in ("mysql://x", "sqlite://", "sqlite:x", "nothing"):
         with pytest.raises(StoreUrlError):
             parse_url(bad)
+
+
+def test_a_database_without_wal_is_refused() -> None:
+    # SQLite's temporary database (path "") cannot use WAL: its journal stays "delete".
+    with pytest.raises(
+        StoreError, match=r"^sqlite:///: cannot switch to WAL \(journal_mode is delete\)$"
+    ):
+        SqliteStore(StoreUrl("sqlite", "", {}))
 
 
 def test_sqlite_options(tmp_path: Path) -> None:

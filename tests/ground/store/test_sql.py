@@ -4,6 +4,7 @@ stored, and failures (on SQLite)."""
 
 from __future__ import annotations
 
+import copy
 import json
 import re
 import sqlite3
@@ -144,6 +145,19 @@ def test_a_table_holding_other_fields_is_refused(tmp_path: Path, pth: Layout) ->
                            r" digest collision\?\)$"):
             store.write([pth_sample(pth, 1, 2.0)])
         assert store.write([Sample(gas, "uav1", "gas", 2.0, 2.5, 1, (1, 0.5))]) == 1
+
+
+def test_two_new_layouts_for_one_table_in_one_batch_are_refused(
+    tmp_path: Path, pth: Layout
+) -> None:
+    forged = copy.copy(pth)  # the same type and digest, so the same table name ...
+    forged.fields = tuple("x" + name for name in pth.fields)  # ... but other fields
+    with open_store(f"sqlite:///{tmp_path / 'store.sqlite'}") as store:
+        with pytest.raises(StoreError, match=r"holds other fields than layout .* \(a 4-byte"
+                           r" digest collision\?\)$"):
+            store.write([pth_sample(pth, 0, 1.0), pth_sample(forged, 1, 2.0)])
+        assert store.latest() == []  # the batch is one transaction: nothing of it stays
+        assert store.write([pth_sample(pth, 0, 1.0)]) == 1
 
 
 def test_layouts_record_each_tables_column_names(tmp_path: Path, pth: Layout) -> None:
