@@ -12,42 +12,88 @@
 Sessions are pure state machines on an injected :class:`~uavmesh.clock.Clock`; they do no I/O.
 """
 
-from uavmesh.link.endpoint import LinkEndpoint
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from uavmesh._exports import lazy_exports
 from uavmesh.link.errors import FrameError, LinkError, SessionError, SigningError
-from uavmesh.link.frames import (
-    AckFrame,
-    BadFrame,
-    DataFrame,
-    Frame,
-    HostnameFrame,
-    Reason,
-    SpecFrame,
-    UnknownHostnameFrame,
-    UnknownSensorFrame,
-    decode,
-    describe,
-    encode,
-)
-from uavmesh.link.limits import GuardStats, SessionLimits
-from uavmesh.link.packing import (
-    DEFAULT_PACK_BUDGET_S,
-    Batch,
-    Packer,
-    Unpacker,
-    UnpackStats,
-    split_packed,
-)
-from uavmesh.link.receiver import (
-    CodeStats,
-    Outcome,
-    Received,
-    ReceiverSession,
-    Registration,
-    Sample,
-    SourceStats,
-)
-from uavmesh.link.sender import Backoff, SenderSession, SenderStats, SensorState
-from uavmesh.link.signing import Signer, generate_key, load_key, load_signer
+
+if TYPE_CHECKING:
+    from uavmesh.link.endpoint import LinkEndpoint
+    from uavmesh.link.frames import (
+        AckFrame,
+        BadFrame,
+        DataFrame,
+        Frame,
+        HostnameFrame,
+        Reason,
+        SpecFrame,
+        UnknownHostnameFrame,
+        UnknownSensorFrame,
+        decode,
+        describe,
+        encode,
+    )
+    from uavmesh.link.limits import GuardStats, SessionLimits
+    from uavmesh.link.packing import (
+        DEFAULT_PACK_BUDGET_S,
+        Batch,
+        Packer,
+        Unpacker,
+        UnpackStats,
+        split_packed,
+    )
+    from uavmesh.link.receiver import (
+        CodeStats,
+        Outcome,
+        Received,
+        ReceiverSession,
+        Registration,
+        Sample,
+        SourceStats,
+    )
+    from uavmesh.link.sender import Backoff, SenderSession, SenderStats, SensorState
+    from uavmesh.link.signing import Signer, generate_key, load_key, load_signer
+
+_WHERE = {
+    "LinkEndpoint": "endpoint",
+    "AckFrame": "frames",
+    "BadFrame": "frames",
+    "DataFrame": "frames",
+    "Frame": "frames",
+    "HostnameFrame": "frames",
+    "Reason": "frames",
+    "SpecFrame": "frames",
+    "UnknownHostnameFrame": "frames",
+    "UnknownSensorFrame": "frames",
+    "decode": "frames",
+    "describe": "frames",
+    "encode": "frames",
+    "GuardStats": "limits",
+    "SessionLimits": "limits",
+    "DEFAULT_PACK_BUDGET_S": "packing",
+    "Batch": "packing",
+    "Packer": "packing",
+    "Unpacker": "packing",
+    "UnpackStats": "packing",
+    "split_packed": "packing",
+    "CodeStats": "receiver",
+    "Outcome": "receiver",
+    "Received": "receiver",
+    "ReceiverSession": "receiver",
+    "Registration": "receiver",
+    "Sample": "receiver",
+    "SourceStats": "receiver",
+    "Backoff": "sender",
+    "SenderSession": "sender",
+    "SenderStats": "sender",
+    "SensorState": "sender",
+    "Signer": "signing",
+    "generate_key": "signing",
+    "load_key": "signing",
+    "load_signer": "signing",
+}
 
 __all__ = [
     "DEFAULT_PACK_BUDGET_S",
@@ -91,3 +137,5 @@ __all__ = [
     "load_signer",
     "split_packed",
 ]
+
+__getattr__, __dir__ = lazy_exports(globals(), _WHERE)

@@ -4,15 +4,31 @@ The standard types come from the ``rosbags`` type store; bundled custom types li
 ``definitions/<pkg>/msg/*.msg``; users add directories with the same convention.
 """
 
-from uavmesh.msgs.bundled import ROLL_PLAN_TYPE
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from uavmesh._exports import lazy_exports
 from uavmesh.msgs.errors import DuplicateTypeError, MsgDefinitionError, MsgError, UnknownTypeError
-from uavmesh.msgs.typestore import (
-    BUNDLED_DIR,
-    find_msg_files,
-    load_typestore,
-    normalize_type_name,
-    resolve_type,
-)
+
+if TYPE_CHECKING:
+    from uavmesh.msgs.bundled import ROLL_PLAN_TYPE
+    from uavmesh.msgs.typestore import (
+        BUNDLED_DIR,
+        find_msg_files,
+        load_typestore,
+        normalize_type_name,
+        resolve_type,
+    )
+
+_WHERE = {
+    "ROLL_PLAN_TYPE": "bundled",
+    "BUNDLED_DIR": "typestore",
+    "find_msg_files": "typestore",
+    "load_typestore": "typestore",
+    "normalize_type_name": "typestore",
+    "resolve_type": "typestore",
+}
 
 __all__ = [
     "BUNDLED_DIR",
@@ -26,3 +42,5 @@ __all__ = [
     "normalize_type_name",
     "resolve_type",
 ]
+
+__getattr__, __dir__ = lazy_exports(globals(), _WHERE)

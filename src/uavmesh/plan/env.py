@@ -42,6 +42,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from uavmesh.plan.env_id import ENV_ID
 from uavmesh.plan.errors import EpisodeOverError, StateError
 from uavmesh.plan.presets import Preset, get_preset
 from uavmesh.plan.sim import VECTOR_SIZE, ExplorationSim, Observation
@@ -49,8 +50,6 @@ from uavmesh.plan.sim import VECTOR_SIZE, ExplorationSim, Observation
 logger = logging.getLogger(__name__)
 
 __all__ = ["ENV_ID", "ExplorationEnv", "make_preset", "observation_space"]
-
-ENV_ID = "uavmesh/Exploration-v0"
 
 
 def make_preset(

@@ -12,8 +12,8 @@ A ``--policy`` value resolves (:func:`resolve_policy`) to a registered name, els
 directory holding a trained policy (``policy.json``; a file in it names its directory), else
 to a :class:`~uavmesh.plan.errors.PolicyError` that lists the names.
 
-Only the standard library and the light policy classes load here: the trained policies'
-onnxruntime loads when one is built.
+Only the standard library loads here (``uavmesh --help`` lists the names): each factory
+imports its policy (numpy, onnxruntime for the trained ones) when it builds one.
 """
 
 from __future__ import annotations
@@ -22,16 +22,13 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from uavmesh.plan.errors import PolicyError
-from uavmesh.plan.policies import (
-    GreedyPolicy,
-    LawnmowerPolicy,
-    Policy,
-    RandomPolicy,
-    lawnmower_spacing,
-)
-from uavmesh.plan.presets import Preset, get_preset
+
+if TYPE_CHECKING:
+    from uavmesh.plan.policies import Policy
+    from uavmesh.plan.presets import Preset
 
 __all__ = [
     "DEFAULT_MISSION_POLICY",
@@ -75,7 +72,7 @@ class PolicySpec:
     then comes from the preset's prior wind)."""
 
 
-PolicyFactory = Callable[[PolicySpec], Policy]
+PolicyFactory = Callable[[PolicySpec], "Policy"]
 
 
 @dataclass(frozen=True)
@@ -90,7 +87,21 @@ class PolicyEntry:
     """Offered by ``uavmesh mission`` too (not just ``uavmesh evaluate``)."""
 
 
+def _greedy(spec: PolicySpec) -> Policy:
+    from uavmesh.plan.policies import GreedyPolicy
+
+    return GreedyPolicy()
+
+
+def _random(spec: PolicySpec) -> Policy:
+    from uavmesh.plan.policies import RandomPolicy
+
+    return RandomPolicy()
+
+
 def _lawnmower(spec: PolicySpec) -> Policy:
+    from uavmesh.plan.policies import LawnmowerPolicy, lawnmower_spacing
+
     return LawnmowerPolicy(spacing=None if spec.wind_known else lawnmower_spacing(spec.preset))
 
 
@@ -118,9 +129,9 @@ POLICY_REGISTRY: dict[str, PolicyEntry] = _entries(
     PolicyEntry("sac", _shipped_sac, "the shipped SAC policy of the preset (turn-taking)"),
     PolicyEntry("lookahead", _lookahead,
                 "receding-horizon search on the belief; several UAVs plan in turns"),
-    PolicyEntry("greedy", lambda spec: GreedyPolicy(), "best immediate reward of 17 rolls"),
+    PolicyEntry("greedy", _greedy, "best immediate reward of 17 rolls"),
     PolicyEntry("lawnmower", _lawnmower, "boustrophedon lanes along the long axis"),
-    PolicyEntry("random", lambda spec: RandomPolicy(), "uniform random rolls", mission=False),
+    PolicyEntry("random", _random, "uniform random rolls", mission=False),
     PolicyEntry("lookahead-alone", functools.partial(_lookahead, shared_belief=False),
                 "lookahead with each UAV planning alone on the belief (no turns)",
                 mission=False),
@@ -182,6 +193,8 @@ def build_policy(text: str, spec: PolicySpec, *, mission: bool = False) -> Polic
 
 def make_policy(name: str, preset: str | None = None, window: bool = True) -> Policy:
     """A policy from a registered name or a trained-policy path, for ``preset``'s first UAV."""
+    from uavmesh.plan.presets import get_preset
+
     return build_policy(name, PolicySpec(get_preset(preset or "uavmesh"), window=window))
 
 

@@ -13,11 +13,12 @@ Addresses are :class:`Address` objects (64-bit ints whose ``str()`` is 16 hex di
 API also accepts plain ints. Payloads are opaque bytes: this layer never looks inside them.
 """
 
+from __future__ import annotations
+
 from typing import TYPE_CHECKING
 
 from uavmesh._exports import lazy_exports
 from uavmesh.radio.address import BROADCAST, DIGI_OUI_PREFIX, Address
-from uavmesh.radio.config import DEFAULT_BAUD, RadioConfig
 from uavmesh.radio.errors import (
     AtCommandError,
     DeliveryError,
@@ -75,7 +76,10 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
+    from uavmesh.radio.config import DEFAULT_BAUD, RadioConfig
     from uavmesh.radio.xbee import XBeeTransport
 
-# digi-xbee is imported only when XBeeTransport is first used.
-__getattr__, __dir__ = lazy_exports(globals(), {"XBeeTransport": "xbee"})
+# digi-xbee loads when XBeeTransport is first used, pydantic with RadioConfig.
+__getattr__, __dir__ = lazy_exports(
+    globals(), {"DEFAULT_BAUD": "config", "RadioConfig": "config", "XBeeTransport": "xbee"}
+)
