@@ -7,6 +7,7 @@ Prints one JSON object per result line. ``--quick`` finishes in well under 20 s.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import struct
@@ -133,7 +134,8 @@ def load_pth_dialect(workdir: Path) -> Any | None:
     out = workdir / "uavmesh_pth"
     opts = mavgen.Opts(str(out), wire_protocol="2.0", language="Python3", validate=False)
     try:
-        mavgen.mavgen(opts, [str(xml)])
+        with contextlib.redirect_stdout(sys.stderr):  # its progress lines; stdout is JSON lines
+            mavgen.mavgen(opts, [str(xml)])
     except Exception as exc:  # mavgen reports failures as assorted exceptions
         print(f"mavgen failed, skipping custom PTH dialect: {exc}", file=sys.stderr)
         return None

@@ -1,11 +1,11 @@
 """Where an uplink sample's delay goes: on board, host -> module, the radio model, the
 emulator thread, module -> ground host.
 
-Runs one in-process mission (default 10 UAVs, 60 simulated s, ``--realtime``, seed 5) with
-probes wrapped around the transmitter, the packer, the emulator and the ground's digi-xbee
-transport, matches every uplink payload through those stages by its bytes and prints, per
-stage, the mean / p50 / p95 over all samples and the mean over the slowest 5 % (the p95
-tail), in seconds (simulated = wall at ``--realtime``):
+Runs one in-process mission (default 10 UAVs, 60 simulated s, ``--realtime``, seed 5;
+``--quick``: 2 UAVs, 15 s) with probes wrapped around the transmitter, the packer, the
+emulator and the ground's digi-xbee transport, matches every uplink payload through those
+stages by its bytes and prints, per stage, the mean / p50 / p95 over all samples and the mean
+over the slowest 5 % (the p95 tail), in seconds (simulated = wall at ``--realtime``):
 
 * ``on_board``: sample stamp -> payload handed to the radio (packing budget, the sender
   thread waiting for the previous payload's transmit status, the topic queues);
@@ -198,7 +198,11 @@ def main() -> None:
     parser.add_argument("--uavs", type=int, default=10)
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--quick", action="store_true",
+                        help="2 UAVs, 15 simulated s (a smoke run: the probes still fit)")
     args = parser.parse_args()
+    if args.quick:
+        args.uavs, args.duration = 2, 15.0
     install_probes()
     started = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="uavmesh-bench-delay-") as tmp:
