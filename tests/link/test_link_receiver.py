@@ -510,3 +510,11 @@ def test_a_full_reply_memory_forgets_its_oldest_entry(typestore: Any) -> None:
         assert ground.receive(address, data(0, 1.0)).replies == (b"3",)
     assert ground.receive(2, data(1, 1.1)).replies == ()  # remembered
     assert ground.receive(1, data(1, 1.1)).replies == (b"3",)  # forgotten: answered again
+
+
+@pytest.mark.parametrize("window", [0.0, -1.0, float("nan")])
+def test_a_replay_window_that_is_not_positive_is_refused_at_once(typestore: Any,
+                                                                window: float) -> None:
+    """Not later, from the first spec frame off the air (which must never raise)."""
+    with pytest.raises(SessionError, match=r"^replay_window must be positive, got "):
+        ReceiverSession(typestore, ManualClock(), replay_window=window)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import random
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from uavmesh.link.errors import SessionError
 from uavmesh.link.tracker import SeqTracker, Verdict
 
 
@@ -158,8 +160,9 @@ def test_a_frame_as_old_as_the_newest_forgotten_one_is_a_replay() -> None:
 
 
 def test_window_and_memory_must_be_positive() -> None:
-    for bad in ({"replay_window": 0.0}, {"replay_window": -1.0}, {"memory": 0}):
-        with pytest.raises(ValueError, match=r"^replay_window and memory must be positive$"):
+    for bad in ({"replay_window": 0.0}, {"replay_window": -1.0}, {"replay_window": math.nan},
+                {"memory": 0}):
+        with pytest.raises(SessionError, match=r"^replay_window and memory must be positive$"):
             SeqTracker(**bad)  # type: ignore[arg-type]
     assert SeqTracker(replay_window=0.5, memory=1).replay_window == 0.5
 

@@ -169,6 +169,8 @@ class ReceiverSession:
     ) -> None:
         if signer is not None and address is None:
             raise SessionError("a signed session needs its own radio address")
+        if not replay_window > 0:  # here, not from the tracker of the first spec frame
+            raise SessionError(f"replay_window must be positive, got {replay_window}")
         limits = limits if limits is not None else SessionLimits()
         if max_sources is not None:
             limits = dataclasses.replace(limits, max_sources=max_sources)

@@ -25,6 +25,8 @@ from __future__ import annotations
 from collections import deque
 from enum import StrEnum
 
+from uavmesh.link.errors import SessionError
+
 REORDER_WINDOW = 128
 """How far behind the highest sequence a late frame still fills its gap (how long a gap is
 kept open)."""
@@ -43,8 +45,8 @@ class SeqTracker:
     def __init__(
         self, *, replay_window: float = 60.0, strict: bool = False, memory: int = 1024
     ) -> None:
-        if replay_window <= 0 or memory < 1:
-            raise ValueError("replay_window and memory must be positive")
+        if not replay_window > 0 or memory < 1:  # not > 0: NaN too
+            raise SessionError("replay_window and memory must be positive")
         self.replay_window = replay_window
         self.strict = strict
         self.memory = memory
