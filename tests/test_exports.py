@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -43,6 +44,16 @@ def test_the_call_waits_until_the_module_has_run(module_dir: Path) -> None:
     assert module.__spec__ is not None and module.__spec__.loader is module.__loader__
     importlib.reload(module)
     assert seen == [42]  # the hook left sys.meta_path after its one import
+
+
+def test_asking_whether_the_module_exists_does_not_use_the_call_up(module_dir: Path) -> None:
+    (module_dir / "probe_asked.py").write_text("")
+    calls: list[str] = []
+    when_imported("probe_asked", lambda: calls.append("called"))
+    assert importlib.util.find_spec("probe_asked") is not None  # is it installed? no import
+    assert calls == [] and "probe_asked" not in sys.modules
+    importlib.import_module("probe_asked")
+    assert calls == ["called"]
 
 
 def test_the_same_call_asked_twice_runs_once_and_two_calls_both_run(module_dir: Path) -> None:

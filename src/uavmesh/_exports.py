@@ -57,37 +57,45 @@ def when_imported(name: str, callback: Callable[[], object]) -> None:
     """
     if name in sys.modules:
         callback()
-    elif _AfterImport(name, callback) not in sys.meta_path:  # once, however often asked
-        sys.meta_path.insert(0, _AfterImport(name, callback))
+        return
+    hook = next((f for f in sys.meta_path if isinstance(f, _AfterImport) and f.name == name),
+                None)
+    if hook is None:
+        hook = _AfterImport(name)
+        sys.meta_path.insert(0, hook)
+    if callback not in hook.callbacks:
+        hook.callbacks.append(callback)
 
 
 class _AfterImport:
-    """Finds nothing itself: it has the other finders find ``name``, wraps its loader to call
-    ``callback`` after the module ran, and leaves ``sys.meta_path`` (it is needed once)."""
+    """Finds nothing itself: it has the finders after it find ``name`` and wraps the loader
+    so that the callbacks run once the module has. It stays in ``sys.meta_path`` until then:
+    ``importlib.util.find_spec(name)`` (is it installed?) asks it too, without importing."""
 
-    def __init__(self, name: str, callback: Callable[[], object]) -> None:
+    def __init__(self, name: str) -> None:
         self.name = name
-        self._callback = callback
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, _AfterImport) and (other.name, other._callback) == (
-            self.name, self._callback)
-
-    def __hash__(self) -> int:
-        return hash((self.name, self._callback))
+        self.callbacks: list[Callable[[], object]] = []
 
     def find_spec(
         self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
     ) -> ModuleSpec | None:
         if fullname != self.name:
             return None
-        import importlib.util
+        for finder in [f for f in sys.meta_path if f is not self]:
+            find = getattr(finder, "find_spec", None)
+            spec = find(fullname, path, target) if find is not None else None
+            if spec is not None:
+                if spec.loader is not None:
+                    spec.loader = cast("Loader", _ThenCall(spec.loader, self._loaded))
+                return spec
+        return None
 
-        sys.meta_path.remove(self)
-        spec = importlib.util.find_spec(fullname)
-        if spec is not None and spec.loader is not None:
-            spec.loader = cast("Loader", _ThenCall(spec.loader, self._callback))  # by duck typing
-        return spec
+    def _loaded(self) -> None:
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+        callbacks, self.callbacks = self.callbacks, []
+        for callback in callbacks:
+            callback()
 
 
 class _ThenCall:
