@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.errors import PolicyError
 from uavmesh.plan.evaluation import make_planner
 from uavmesh.plan.lookahead import (
@@ -61,6 +62,43 @@ def test_batch_rewards_are_the_simulators(preset: str) -> None:
             assert flown.aircraft[0].x == pytest.approx(traj.x[n, k], abs=1e-9)
         np.testing.assert_allclose(gains[n], rewards, rtol=1e-9, atol=1e-12)
         assert gains[n].sum() > 0
+
+
+def _simulated_rewards(sim: ExplorationSim, actions: np.ndarray) -> np.ndarray:
+    out = []
+    for row in actions:
+        flown = sim.copy()
+        out.append([flown.step_one(float(a))[0] for a in row])
+    return np.array(out)
+
+
+def test_batch_rewards_are_the_simulators_on_a_well_mapped_belief() -> None:
+    # A belief high everywhere leaves most of each footprint's box below it: the rollout
+    # leaves those offsets out, and must still score as the simulator does.
+    preset = get_preset("uavmesh").replace(map_x=40, map_y=30, start_padding=4.0)
+    sim = ExplorationSim(preset, n_uavs=1)
+    sim.reset(np.random.default_rng(6))
+    assert sim.belief is not None
+    confidence = np.maximum(sim.belief.confidence, 0.8)
+    sim.belief = BeliefMap.from_preset(preset, confidence)
+    actions = np.clip(np.random.default_rng(3).normal(0.0, 0.7, (5, 20)), -1.0, 1.0)
+    rollout = BatchRollout(sim.preset, sim.belief.confidence, sim.wind_grid, sim.steps)
+    gains, _traj, _on_map = rollout.evaluate(sim.aircraft[0].pose, actions)
+    np.testing.assert_allclose(gains, _simulated_rewards(sim, actions), rtol=1e-9, atol=1e-12)
+    assert (gains.sum(axis=1) > 0).all()
+
+
+def test_nothing_to_raise_scores_zero() -> None:
+    sim = world("uavmesh", 7)
+    assert sim.belief is not None
+    high = np.full(sim.preset.shape, 0.999)  # above every footprint's peak
+    sim.belief = BeliefMap.from_preset(sim.preset, high)
+    actions = np.clip(np.random.default_rng(4).normal(0.0, 0.7, (4, 15)), -1.0, 1.0)
+    rollout = BatchRollout(sim.preset, sim.belief.confidence, sim.wind_grid, sim.steps)
+    gains, _traj, _on_map = rollout.evaluate(sim.aircraft[0].pose, actions)
+    assert (gains == 0).all()
+    far_off, _traj, on_map = rollout.evaluate((-500.0, -500.0, 0.0), actions)
+    assert (far_off == 0).all() and not on_map.any()
 
 
 def test_candidates_from_several_poses_score_as_each_alone() -> None:

@@ -3,9 +3,11 @@
 Each candidate gets a local patch of the belief (the cells its footprints can reach within
 the horizon) around its start pose -- one patch copied for all when they share the pose, as
 one UAV's search does; the fleet's fallback plans are scored in one batch from their own
-poses -- and each step's footprints (a box as wide along each axis as they reach) are
-gathered from and written into those patches with flat indices: one vectorised numpy pass
-per step for the whole batch, no simulator copies.
+poses. Every step's footprints (a box as wide along each axis as they reach, less the tails
+that lie below everything in the patch) are laid out for the whole batch at once; then each
+step gathers from and writes into those patches with flat indices (one vectorised numpy pass
+per step: the only part that must run in order), and the gains of all raised cells are
+evaluated in one pass at the end. No simulator copies.
 
 The reward is the environment's: step ``k`` flies (yaw first, then position, the same
 arithmetic as :meth:`~uavmesh.plan.sim.ExplorationSim.step`), decays the map, then measures
@@ -165,7 +167,6 @@ class BatchRollout:
             table = FootprintTable(preset, wind)
         self.table = table
         self.half = table.half
-        self._boxes: dict[tuple[int, int, int], IntArray] = {}
 
     def evaluate(
         self, pose: Poses, actions: FloatArray
@@ -189,36 +190,37 @@ class BatchRollout:
 
     def _patch(
         self, pose: Poses, steps: int, n: int
-    ) -> tuple[FloatArray, IntArray, IntArray]:
-        """``(patches (N, S, S), x0 (N,), y0 (N,))``: the belief around each candidate's start
-        (one patch copied for all where they share it), minus the centre."""
+    ) -> tuple[FloatArray, IntArray, IntArray, FloatArray]:
+        """``(patches (N, S, S), x0 (N,), y0 (N,), floor (N,))``: the belief around each
+        candidate's start (one patch copied for all where they share it), minus the centre,
+        and each patch's lowest value on the map (no later write goes below it)."""
         reach = math.ceil(steps * self.preset.speed * self.preset.dt) + 1
         p = reach + self.half
         s = 2 * p + 1
         starts = np.asarray(pose, dtype=np.float64)
         if starts.ndim == 1:
-            local, x0, y0 = self._local(starts, p, s)
+            local, x0, y0, floor = self._local(starts, p, s)
             patches = np.broadcast_to(local, (n, s, s)).copy()
-            return patches, np.full(n, x0), np.full(n, y0)
+            return patches, np.full(n, x0), np.full(n, y0), np.full(n, floor)
         patches = np.empty((n, s, s))
         x0s = np.empty(n, dtype=np.int64)
         y0s = np.empty(n, dtype=np.int64)
+        floors = np.empty(n)
         for row in range(n):
-            patches[row], x0s[row], y0s[row] = self._local(starts[row], p, s)
-        return patches, x0s, y0s
+            patches[row], x0s[row], y0s[row], floors[row] = self._local(starts[row], p, s)
+        return patches, x0s, y0s, floors
 
-    def _local(self, pose: FloatArray, p: int, s: int) -> tuple[FloatArray, int, int]:
-        """The ``(S, S)`` belief around ``pose``'s cell (footprint base off the map), and its
-        corner cell."""
+    def _local(self, pose: FloatArray, p: int, s: int) -> tuple[FloatArray, int, int, float]:
+        """The ``(S, S)`` belief around ``pose``'s cell (footprint base off the map), its
+        corner cell and its lowest value on the map."""
         x0, y0 = round(float(pose[0])) - p, round(float(pose[1])) - p
         nx, ny = self.confidence.shape
         local = np.full((s, s), self.preset.footprint_base - self.centre)
         ax0, ax1 = max(x0, 0), min(x0 + s, nx)
         ay0, ay1 = max(y0, 0), min(y0 + s, ny)
-        local[ax0 - x0 : ax1 - x0, ay0 - y0 : ay1 - y0] = (
-            self.confidence[ax0:ax1, ay0:ay1] - self.centre
-        )
-        return local, x0, y0
+        on_map = local[ax0 - x0 : ax1 - x0, ay0 - y0 : ay1 - y0]
+        on_map[...] = self.confidence[ax0:ax1, ay0:ay1] - self.centre
+        return local, x0, y0, float(on_map.min()) if on_map.size else math.inf
 
     def _gains(
         self,
@@ -227,9 +229,13 @@ class BatchRollout:
         live: int,
         gains: FloatArray,
     ) -> None:
+        """Fill ``gains[:, :live]``: the footprints of every step are laid out first
+        (:meth:`_footprints`, no belief needed), then measured step by step -- the only part
+        that must run in order, as each step compares with what the earlier ones wrote --
+        and the gains of every raised cell are evaluated at the end in one pass."""
         p = self.preset
         n = traj.x.shape[0]
-        patches, x0, y0 = self._patch(pose, live, n)
+        patches, x0, y0, floor = self._patch(pose, live, n)
         cx_all, cy_all = traj.cells
         nx, ny = p.shape
         on = (cx_all >= 0) & (cx_all < nx) & (cy_all >= 0) & (cy_all < ny)
@@ -240,73 +246,122 @@ class BatchRollout:
             todo[:, 1:] &= (cx_all[:, 1:live] != cx_all[:, : live - 1]) | (
                 cy_all[:, 1:live] != cy_all[:, : live - 1]
             )
+        scales = [1.0] * live
         scale = 1.0
         for k in range(live):
             if self.decay != 1.0:
                 scale *= self.decay
-            rows = np.flatnonzero(todo[:, k])
-            if rows.size:
-                gains[rows, k] = self._measure(
-                    patches, rows, cx_all[rows, k], cy_all[rows, k], (x0[rows], y0[rows]),
-                    scale,
-                )
+            scales[k] = scale
+        prints = self._footprints(
+            cx_all[:, :live], cy_all[:, :live], todo, np.array(scales), floor,
+            (x0, y0), patches.shape[2],
+        )
+        if prints is None:
+            return
+        fz, cells, steps = prints
+        flat = patches.reshape(-1)
+        events: list[tuple[int, IntArray, FloatArray, FloatArray]] = []
+        for k in steps.tolist():
+            z = flat.take(cells[k])
+            raised = np.flatnonzero(fz[k] > z)
+            if raised.size:
+                fr = fz[k].take(raised)
+                flat[cells[k].take(raised)] = fr
+                events.append((k, raised, z.take(raised), fr))
+        if events:
+            gains[:, :live] = self._evaluate_raised(events, scales, n, live, fz.shape[1] // n)
 
-    def _box(self, wx: int, wy: int, size: int) -> IntArray:
-        """Flat offsets of a ``wx`` by ``wy`` box from its corner in ``(size, size)``
-        patches, row by row."""
-        box = self._boxes.get((wx, wy, size))
-        if box is None:
-            box = np.add.outer(np.arange(wx) * size, np.arange(wy)).reshape(-1)
-            self._boxes[wx, wy, size] = box
-        return box
-
-    def _measure(
+    def _footprints(
         self,
-        patches: FloatArray,
-        rows: IntArray,
         cx: IntArray,
         cy: IntArray,
+        todo: NDArray[np.bool_],
+        scales: FloatArray,
+        floor: FloatArray,
         origin: tuple[IntArray, IntArray],
-        scale: float,
-    ) -> FloatArray:
-        """Measure candidate ``rows[j]`` in cell ``(cx[j], cy[j])`` (its patch's corner cell
-        ``origin[0][j], origin[1][j]``); return their gains.
+        size: int,
+    ) -> tuple[FloatArray, IntArray, IntArray] | None:
+        """Every step's footprints in the patches' frame, on one box for all steps and
+        candidates: ``(fz (K, N * B), cells (K, N * B), steps)`` with the flat patch index of
+        each box cell and the steps that measure anything; None: no step can raise a cell.
 
-        Works in the patch's frame (``z = (c - centre) / scale``): the footprint there is
-        ``(base - centre) / scale + (amp / scale) ex ey``, compared with ``z`` densely; gains
-        are evaluated, and ``z`` raised, only where the footprint is higher.
+        ``fz`` is ``(base - centre) / scale + (amp / scale) ex ey`` (the simulator's values,
+        computed as the step-by-step rollout computed them) inside each step's box and
+        ``-inf`` outside it, so nothing there is raised. A step's box is as wide along each
+        axis as its footprints reach, less the offsets that cannot raise any cell: a value
+        ``ex[a] ey[b] + lift`` is at most ``ex[a] max(ey) + lift`` (float products are
+        monotonic too) and a cell on the map is never below its patch's ``floor``; off the
+        map ``ex`` or ``ey`` is 0, so the value there is ``lift``, which raises nothing while
+        it does not exceed the base the patch holds off the map. Leaving those offsets out
+        raises the same cells, in the same order (on the mission's map it leaves ~80 % of
+        the footprints' box out: their tails lie far below the belief).
         """
-        p = self.preset
         table = self.table
-        # The box is as wide along each axis as these footprints reach (often less along one
-        # axis: the wind's variances differ); beyond, ``ex``/``ey`` are 0 and raise nothing.
-        hx = int(table.reach_x[cx, cy].max())
-        hy = int(table.reach_y[cx, cy].max())
-        wx, wy = 2 * hx + 1, 2 * hy + 1
-        ex = table.ex[cx, cy, self.half - hx : self.half + hx + 1]
-        ey = table.ey[cx, cy, self.half - hy : self.half + hy + 1]
+        h = self.half
+        n, live = cx.shape
+        lifts = (self.preset.footprint_base - self.centre) / scales
+        nx, ny = self.preset.shape
+        # Step-major from here on: (K, N, ...). Off the map a row is not todo (clipped).
+        at_x, at_y = np.clip(cx.T, 0, nx - 1), np.clip(cy.T, 0, ny - 1)
+        todo = todo.T
+        ex = table.ex[at_x, at_y]  # (K, N, 2h + 1)
+        if self.decay != 1.0:
+            ex /= scales[:, None, None]
+        ey = table.ey[at_x, at_y]
+        offsets = np.abs(np.arange(-h, h + 1))
+        no_trim = lifts > self.preset.footprint_base - self.centre
+        ranges = []
+        for factor, other, reach in ((ex, ey, table.reach_x), (ey, ex, table.reach_y)):
+            top = factor * other.max(axis=2)[:, :, None]
+            top += lifts[:, None, None]
+            need = top > floor[None, :, None]
+            need[no_trim] = True
+            need &= todo[:, :, None]
+            widest = np.where(todo, reach[at_x, at_y], -1).max(axis=1)  # (K,)
+            ranges.append(need.any(axis=1) & (offsets[None, :] <= widest[:, None]))
+        along_x, along_y = ranges  # (K, 2h + 1): each step's box
+        steps = np.flatnonzero(along_x.any(axis=1) & along_y.any(axis=1))
+        if not steps.size:
+            return None
+        used_x = np.flatnonzero(along_x[steps].any(axis=0))
+        used_y = np.flatnonzero(along_y[steps].any(axis=0))
+        x_lo, x_hi = int(used_x[0]), int(used_x[-1]) + 1
+        y_lo, y_hi = int(used_y[0]), int(used_y[-1]) + 1
+        wx, wy = x_hi - x_lo, y_hi - y_lo
+        # (K, N, wx, wy): each step's values, -inf outside its box and for rows not measuring.
+        fz = ex[:, :, x_lo:x_hi, None] * ey[:, :, None, y_lo:y_hi]
+        if self.centre != self.preset.footprint_base:
+            fz += lifts[:, None, None, None]
+        inside = (along_x[:, None, x_lo:x_hi, None] & todo[:, :, None, None]) & along_y[
+            :, None, None, y_lo:y_hi
+        ]
+        fz[~inside] = -np.inf
+        rows = np.arange(n)[None, :]
+        corner = (rows * size + (cx.T - origin[0][None, :] + x_lo - h)) * size + (
+            cy.T - origin[1][None, :] + y_lo - h
+        )  # (K, N)
+        box = np.add.outer(np.arange(wx) * size, np.arange(wy)).reshape(-1)
+        cells = corner[:, :, None] + box[None, None, :]
+        return fz.reshape(live, -1), cells.reshape(live, -1), steps
+
+    def _evaluate_raised(
+        self,
+        events: list[tuple[int, IntArray, FloatArray, FloatArray]],
+        scales: list[float],
+        n: int,
+        live: int,
+        box: int,
+    ) -> FloatArray:
+        """``(N, live)`` gains from the raised cells of each step ``(k, index in the step's
+        box, z before, z after)``: summed per candidate and step in box order, as measuring
+        step by step sums them."""
+        steps = np.concatenate([np.full(r.size, k) for k, r, _zr, _fr in events])
+        owner = np.concatenate([r // box for _k, r, _zr, _fr in events]) * live + steps
+        zr = np.concatenate([e[2] for e in events])
+        fr = np.concatenate([e[3] for e in events])
         centre = self.centre
-        lift = (p.footprint_base - centre) / scale
-        if scale != 1.0:
-            ex = ex / scale
-        fz = ex[:, :, None] * ey[:, None, :]
-        if lift:
-            fz += lift
-        # Flat indices into the patches: each row's box corner plus the box's offsets.
-        size = patches.shape[2]
-        corner = (rows * size + (cx - origin[0] - hx)) * size + (cy - origin[1] - hy)
-        cells = (corner[:, None] + self._box(wx, wy, size)).reshape(-1)
-        flat = patches.reshape(-1)
-        z = flat.take(cells)
-        fz = fz.reshape(-1)
-        raised = np.flatnonzero(fz > z)
-        if not raised.size:
-            return np.zeros(cx.size)
-        zr = z.take(raised)
-        fr = fz.take(raised)
-        owner = raised // (wx * wy)
-        flat[cells.take(raised)] = fr
-        if scale != 1.0:
+        if self.decay != 1.0:
+            scale = np.array(scales)[steps]
             before = zr * scale + centre
             after = fr * scale + centre
         else:
@@ -317,8 +372,8 @@ class BatchRollout:
             d -= _neg_entropy(before)
         else:
             d = after - before
-        out: FloatArray = np.bincount(owner, weights=d, minlength=cx.size).astype(np.float64)
-        return out
+        out: FloatArray = np.bincount(owner, weights=d, minlength=n * live).astype(np.float64)
+        return out.reshape(n, live)
 
 
 def _neg_entropy(c: FloatArray) -> FloatArray:
