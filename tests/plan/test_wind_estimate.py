@@ -7,7 +7,7 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-from uavmesh.plan.wind_estimate import fit_wind, grid_mean
+from uavmesh.plan.wind_estimate import _select, fit_wind, grid_mean
 
 
 @pytest.mark.parametrize("optimize", [False, True])
@@ -35,3 +35,17 @@ def test_the_estimate_interpolates_its_measurements() -> None:
     assert est[:, 3, 4] == pytest.approx([0.5, -0.2], abs=1e-3)  # noise 1e-6: near exact
     assert est[:, 20, 10] == pytest.approx([-0.3, 0.1], abs=1e-3)
     assert np.abs(est[:, 99, 59]).max() < 1e-6  # far from both: the prior mean, 0
+
+
+def test_the_fixed_fit_is_scikit_learns_to_the_bit() -> None:
+    rng = np.random.default_rng(5)
+    rows = np.column_stack((rng.integers(0, 60, 400), rng.integers(0, 40, 400),
+                            rng.normal(0.0, 0.3, (400, 2)))).astype(np.float64)
+    noise = 0.02**2
+    est = fit_wind(rows, (60, 40), max_points=150, noise=noise)
+    kernel = ConstantKernel(0.3**2, (1e-4, 10.0)) * RBF(15.0, (3.0, 200.0)) + \
+        WhiteKernel(noise, (1e-10, 1e-1))
+    kept = _select(rows, 150)
+    gp = GaussianProcessRegressor(kernel=kernel, optimizer=None, normalize_y=False)
+    gp.fit(kept[:, :2], kept[:, 2:4])
+    np.testing.assert_array_equal(est, grid_mean(gp, (60, 40)))
