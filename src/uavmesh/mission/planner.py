@@ -119,7 +119,7 @@ class RoundPlanner:
 
     def warm_up(self, prior: FloatArray) -> None:
         """Plan one throw-away round and fit a wind estimate once, before the clock starts:
-        the first ONNX run and the scikit-learn import take a second or more, which the
+        the first ONNX run and the SciPy import take a second or more, which the
         mission's clock (and every radio thread, for the import holds the GIL) cannot spare."""
         from uavmesh.plan.wind_estimate import fit_wind, warm_up
 

@@ -114,7 +114,7 @@ def open_round_planner(preset: Preset, n_uavs: int, policy: str, prior: FloatArr
     :meth:`PlannerWorker.close` it when done), else on the caller's planner thread.
 
     With a worker, this process still fits the wind each round (the ground picture does):
-    that fit is warmed up here too, as its first call imports scikit-learn (seconds under
+    that fit is warmed up here too, as its first call imports SciPy (seconds under
     load, no plans meanwhile).
     """
     kind = PlannerWorker if process else RoundPlanner
