@@ -16,6 +16,7 @@ from uavmesh.plan import (
     THESIS_2022,
     UAVMESH,
     BeliefMap,
+    Preset,
     StateError,
     binary_entropy,
     footprint_variances,
@@ -367,3 +368,23 @@ def test_deepcopy_and_pickle_keep_the_map_one_array(clone: object) -> None:
     with pytest.raises(ValueError):
         twin.confidence[0, 0] = 0.9
     assert b.preview(10, 10, 0.2, 0.2) > 0.0  # the original is untouched
+
+
+@pytest.mark.parametrize("preset", [UAVMESH, THESIS_2022])
+def test_raising_to_footprints_is_measuring_one_by_one(preset: Preset) -> None:
+    p = preset.replace(map_x=30, map_y=20, start_padding=4.0)
+    rng = np.random.default_rng(8)
+    prior = rng.uniform(p.confidence_low, p.confidence_high, p.shape)
+    wind = rng.normal(0.0, 0.4, (2, *p.shape))
+    cells = [(3, 4), (4, 4), (4, 5), (20, 15), (4, 4), (29, 0)]
+    one_by_one = BeliefMap.from_preset(p, prior)
+    one_by_one.decay()
+    at_once = one_by_one.copy()
+    for cx, cy in cells:
+        one_by_one.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))
+    at_once.raise_to_footprints(cells, wind)
+    np.testing.assert_array_equal(at_once.confidence, one_by_one.confidence)
+    np.testing.assert_array_equal(at_once._q, one_by_one._q)
+    assert at_once.entropy() == pytest.approx(one_by_one.entropy(), rel=1e-12)
+    with pytest.raises(StateError):
+        at_once.raise_to_footprints([(30, 0)], wind)

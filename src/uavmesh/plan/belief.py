@@ -34,6 +34,7 @@ Speed:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -348,6 +349,24 @@ class BeliefMap:
         if self._entropy is not None:
             self._entropy -= dh
         return g
+
+    def raise_to_footprints(self, cells: Iterable[tuple[int, int]], wind: FloatArray) -> None:
+        """Apply a measurement in each of ``cells`` with the wind ``(2, X, Y)`` there, without
+        their gains: the same map as :meth:`measure` one by one (each raises cells to its
+        footprint where that is higher, and raising commutes). The entropy cache is dropped
+        (recomputed when asked for). For predicted maps, whose gains nobody reads."""
+        c, q = self._c, self._q
+        boxes = []
+        for cx, cy in cells:
+            self._check_cell(cx, cy)
+            fp = self.footprint_at(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))
+            box = c[fp.xs, fp.ys]
+            np.maximum(box, fp.f, out=box)
+            boxes.append((fp.xs, fp.ys))
+        for xs, ys in boxes:  # 1 - c of the final values, as the last measure of a cell set it
+            np.subtract(1.0, c[xs, ys], out=q[xs, ys])
+        if boxes:
+            self._entropy = None
 
     def preview(self, cx: int, cy: int, u: float, v: float, *, decayed: bool = False) -> float:
         """The gain :meth:`measure` would return, without changing the map.

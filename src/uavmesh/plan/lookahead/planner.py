@@ -222,6 +222,7 @@ class LookaheadPlanner:
                 break
             if plan.cells:
                 claims.append(plan.cells[-1])
-            for cx, cy in plan.cells[:steps_left]:
-                if 0 <= cx < nx and 0 <= cy < ny:
-                    predicted.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))
+            predicted.raise_to_footprints(
+                [(cx, cy) for cx, cy in plan.cells[:steps_left] if 0 <= cx < nx and 0 <= cy < ny],
+                wind,
+            )
