@@ -142,10 +142,9 @@ class RoundPlanner:
         world.alive = alive
         world.steps = rin.step % max(1, p.n_steps - self.horizon)
         assert world.belief is not None
-        for cells in rin.predicted:
-            for cx, cy in cells:
-                if 0 <= cx < p.map_x and 0 <= cy < p.map_y:
-                    world.belief.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))
+        world.belief.raise_to_footprints(
+            [(cx, cy) for cells in rin.predicted for cx, cy in cells
+             if 0 <= cx < p.map_x and 0 <= cy < p.map_y], wind)
         return world
 
     def _poses(self, poses: Sequence[Pose | None]) -> tuple[list[tuple[float, float, float]],
