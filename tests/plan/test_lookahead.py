@@ -13,6 +13,7 @@ from uavmesh.plan.errors import PolicyError
 from uavmesh.plan.evaluation import make_planner
 from uavmesh.plan.lookahead import (
     BatchRollout,
+    FootprintTable,
     LookaheadConfig,
     LookaheadPlanner,
     LookaheadPolicy,
@@ -277,3 +278,15 @@ def test_policy_interface_and_selection() -> None:
 def test_config_is_validated(changes: dict[str, int]) -> None:
     with pytest.raises(PolicyError):
         LookaheadConfig(**changes)  # type: ignore[arg-type]
+
+
+def test_footprint_factors_computed_on_demand_are_the_whole_tables() -> None:
+    sim = world("uavmesh", 9)
+    lazy = FootprintTable(sim.preset, sim.wind_grid)
+    cx, cy = np.array([[0, 5, 99], [50, 5, 0]]), np.array([[0, 7, 49], [25, 7, 3]])
+    ex, ey = lazy.factors(cx, cy)
+    whole = FootprintTable(sim.preset, sim.wind_grid)
+    np.testing.assert_array_equal(ex, whole.ex[cx, cy])
+    np.testing.assert_array_equal(ey, whole.ey[cx, cy])
+    np.testing.assert_array_equal(lazy.ex, whole.ex)  # the rest filled when asked for
+    assert (whole.ex[0, 0, : whole.half] == 0).all()  # off the map

@@ -107,38 +107,75 @@ class FootprintTable:
 
     ``ex[cx, cy, half + d] = amp * exp(-d² / (2 var_x))`` (the simulator's arithmetic) where
     the simulator's box and the map reach, 0 elsewhere; ``ey`` likewise without ``amp``. So a
-    footprint is ``base + ex ⊗ ey`` over ``(2 half + 1)²`` cells around its cell.
+    footprint is ``base + ex ⊗ ey`` over ``(2 half + 1)²`` cells around its cell. A cell's
+    factors are computed the first time :meth:`factors` asks for them (a round's candidates
+    visit a few hundred of a map's thousands of cells, and each round has a new wind).
     """
 
     def __init__(self, preset: Preset, wind: FloatArray) -> None:
         self.wind = wind
-        nx, ny = preset.shape
-        var = np.maximum(preset.cov_scale * np.abs(wind), preset.var_floor)
-        hx = (preset.cutoff_sigmas * np.sqrt(var[0])).astype(np.int64)
-        hy = (preset.cutoff_sigmas * np.sqrt(var[1])).astype(np.int64)
+        self.shape = preset.shape
+        self.amp = preset.footprint_amp
+        self.var = np.maximum(preset.cov_scale * np.abs(wind), preset.var_floor)
+        hx = (preset.cutoff_sigmas * np.sqrt(self.var[0])).astype(np.int64)
+        hy = (preset.cutoff_sigmas * np.sqrt(self.var[1])).astype(np.int64)
         self.half = half = int(max(hx.max(), hy.max()))
         self.reach_x = hx
         """Per cell, the footprint's half-width along x (``ex`` is 0 beyond it); ``reach_y``
         likewise."""
         self.reach_y = hy
+        self._ex = np.empty((*self.shape, 2 * half + 1))
+        self._ey = np.empty((*self.shape, 2 * half + 1))
+        self._done = np.zeros(self.shape, dtype=bool)
+
+    def factors(self, cx: IntArray, cy: IntArray) -> tuple[FloatArray, FloatArray]:
+        """``(ex[cx, cy], ey[cx, cy])`` for cells on the map (any index shape)."""
+        todo = ~self._done[cx, cy]
+        if todo.any():
+            self._fill(np.unique(np.ravel_multi_index((cx[todo], cy[todo]), self.shape)))
+        return self._ex[cx, cy], self._ey[cx, cy]
+
+    @property
+    def ex(self) -> FloatArray:
+        """The whole map's ``ex`` ``(X, Y, 2 half + 1)``."""
+        self._fill_all()
+        return self._ex
+
+    @property
+    def ey(self) -> FloatArray:
+        """The whole map's ``ey``."""
+        self._fill_all()
+        return self._ey
+
+    def _fill_all(self) -> None:
+        if not self._done.all():
+            self._fill(np.flatnonzero(~self._done.reshape(-1)))
+
+    def _fill(self, flat: IntArray) -> None:
+        """Compute the factors of the cells with flat indices ``flat``."""
+        nx, ny = self.shape
+        cx, cy = np.unravel_index(flat, self.shape)
+        half = self.half
         off = np.arange(-half, half + 1, dtype=np.int64)
-        ex = _mirrored_gaussian(var[0], half)
-        ex *= preset.footprint_amp
-        ey = _mirrored_gaussian(var[1], half)
-        gx = np.arange(nx)[:, None, None] + off
-        gy = np.arange(ny)[None, :, None] + off
-        ex[(np.abs(off) > hx[:, :, None]) | (gx < 0) | (gx >= nx)] = 0.0
-        ey[(np.abs(off) > hy[:, :, None]) | (gy < 0) | (gy >= ny)] = 0.0
-        self.ex = ex
-        self.ey = ey
+        ex = _mirrored_gaussian(self.var[0][cx, cy], half)
+        ex *= self.amp
+        ey = _mirrored_gaussian(self.var[1][cx, cy], half)
+        gx = cx[:, None] + off
+        gy = cy[:, None] + off
+        ex[(np.abs(off) > self.reach_x[cx, cy][:, None]) | (gx < 0) | (gx >= nx)] = 0.0
+        ey[(np.abs(off) > self.reach_y[cx, cy][:, None]) | (gy < 0) | (gy >= ny)] = 0.0
+        self._ex[cx, cy] = ex
+        self._ey[cx, cy] = ey
+        self._done[cx, cy] = True
 
 
 def _mirrored_gaussian(var: FloatArray, half: int) -> FloatArray:
-    """``exp(-d² / (2 var))`` per cell for ``d`` in ``-half..half``: computed for ``d >= 0``
-    and mirrored (the same values as computing every ``d``, for half the exponentials)."""
+    """``exp(-d² / (2 var))`` per variance (any shape) for ``d`` in ``-half..half``:
+    computed for ``d >= 0`` and mirrored (the same values as computing every ``d``, for half
+    the exponentials)."""
     d = np.arange(half + 1, dtype=np.float64)
-    side = np.exp((d * d)[None, None, :] * (-0.5 / var)[:, :, None])
-    return np.concatenate([side[:, :, :0:-1], side], axis=2)
+    side = np.exp((d * d) * (-0.5 / var)[..., None])
+    return np.concatenate([side[..., :0:-1], side], axis=-1)
 
 
 class BatchRollout:
@@ -304,10 +341,9 @@ class BatchRollout:
         # Step-major from here on: (K, N, ...). Off the map a row is not todo (clipped).
         at_x, at_y = np.clip(cx.T, 0, nx - 1), np.clip(cy.T, 0, ny - 1)
         todo = todo.T
-        ex = table.ex[at_x, at_y]  # (K, N, 2h + 1)
+        ex, ey = table.factors(at_x, at_y)  # (K, N, 2h + 1) each
         if self.decay != 1.0:
             ex /= scales[:, None, None]
-        ey = table.ey[at_x, at_y]
         offsets = np.abs(np.arange(-h, h + 1))
         no_trim = lifts > self.preset.footprint_base - self.centre
         ranges = []
