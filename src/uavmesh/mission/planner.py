@@ -119,7 +119,7 @@ class RoundPlanner:
 
     def warm_up(self, prior: FloatArray) -> None:
         """Plan one throw-away round and fit a wind estimate once, before the clock starts:
-        the first ONNX run and the scikit-learn import take a second or more, which the
+        the first ONNX run and the SciPy import take a second or more, which the
         mission's clock (and every radio thread, for the import holds the GIL) cannot spare."""
         from uavmesh.plan.wind_estimate import fit_wind, warm_up
 
@@ -142,10 +142,9 @@ class RoundPlanner:
         world.alive = alive
         world.steps = rin.step % max(1, p.n_steps - self.horizon)
         assert world.belief is not None
-        for cells in rin.predicted:
-            for cx, cy in cells:
-                if 0 <= cx < p.map_x and 0 <= cy < p.map_y:
-                    world.belief.measure(cx, cy, float(wind[0, cx, cy]), float(wind[1, cx, cy]))
+        world.belief.raise_to_footprints(
+            [(cx, cy) for cells in rin.predicted for cx, cy in cells
+             if 0 <= cx < p.map_x and 0 <= cy < p.map_y], wind)
         return world
 
     def _poses(self, poses: Sequence[Pose | None]) -> tuple[list[tuple[float, float, float]],
