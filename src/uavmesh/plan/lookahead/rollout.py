@@ -283,14 +283,10 @@ class BatchRollout:
             todo[:, 1:] &= (cx_all[:, 1:live] != cx_all[:, : live - 1]) | (
                 cy_all[:, 1:live] != cy_all[:, : live - 1]
             )
-        scales = [1.0] * live
-        scale = 1.0
-        for k in range(live):
-            if self.decay != 1.0:
-                scale *= self.decay
-            scales[k] = scale
+        # Each step's decay factor, multiplied up step by step as the simulator decays.
+        scales = np.cumprod(np.full(live, self.decay))
         prints = self._footprints(
-            cx_all[:, :live], cy_all[:, :live], todo, np.array(scales), floor,
+            cx_all[:, :live], cy_all[:, :live], todo, scales, floor,
             (x0, y0), patches.shape[2],
         )
         if prints is None:
@@ -383,7 +379,7 @@ class BatchRollout:
     def _evaluate_raised(
         self,
         events: list[tuple[int, IntArray, FloatArray, FloatArray]],
-        scales: list[float],
+        scales: FloatArray,
         n: int,
         live: int,
         box: int,
@@ -397,7 +393,7 @@ class BatchRollout:
         fr = np.concatenate([e[3] for e in events])
         centre = self.centre
         if self.decay != 1.0:
-            scale = np.array(scales)[steps]
+            scale = scales[steps]
             before = zr * scale + centre
             after = fr * scale + centre
         else:
