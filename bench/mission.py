@@ -5,9 +5,11 @@ on an idle machine and with two busy-loop processes beside it, runs the mission 
 (the default: the clock slows while the pipeline falls behind) and with ``--fixed-speed``
 (the baseline, measured in the same run). Prints one JSON object per mission: speed
 achieved, wall time, uplink delay p50/p95 (worst aircraft), plans applied, aircraft that left
-the map, and the machine's load average as it ended (``load_avg``, 1 min: wall times on a
-shared machine mean little without it). ``--quick``: 3 UAVs, 40 simulated s, paced and fixed,
-idle and loaded.
+the map, the machine's load average as it ended (``load_avg``, 1 min) and the share of its
+CPU time the hypervisor took while the mission ran (``cpu_steal_pct``, from ``/proc/stat``;
+None elsewhere): wall times on a shared or virtual machine mean little without them (on this
+project's VM the same 300-s mission took 38 s at 0 % steal and 75 s at 22 %). ``--quick``:
+3 UAVs, 40 simulated s, paced and fixed, idle and loaded.
 
 Each mission runs with the fleet in the mission's process and as processes (``--processes``:
 ``uavmesh mesh`` and one ``uavmesh uav`` per aircraft), the ``fleet`` column; ``--fleet``
@@ -57,9 +59,28 @@ def busy_loops(n: int) -> Iterator[None]:
 FLEETS = {"in-process": False, "processes": True}
 
 
+def cpu_ticks() -> list[int] | None:
+    """The machine's CPU time counters (``/proc/stat``'s first line), None where there are
+    none."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    except OSError:
+        return None
+    return [int(v) for v in fields[1:9]] if fields and fields[0] == "cpu" else None
+
+
+def steal_pct(before: list[int] | None, after: list[int] | None) -> float | None:
+    """The hypervisor's share (steal, the 8th counter) of all CPU time between two reads."""
+    if before is None or after is None:
+        return None
+    total = sum(after) - sum(before)
+    return round(100.0 * (after[7] - before[7]) / total, 1) if total > 0 else None
+
+
 def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int,
         processes: bool = False, realtime: bool = False) -> dict[str, Any]:
     started = time.monotonic()
+    ticks = cpu_ticks()
     with tempfile.TemporaryDirectory(prefix="uavmesh-bench-mission-") as tmp:
         config = MissionConfig(uavs=uavs, duration_s=duration, speed=speed, seed=seed,
                                out_dir=Path(tmp) / "run", view="off", paced=paced,
@@ -79,6 +100,7 @@ def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int,
         "left_map": sum(1 for u in per_uav if u["left_map_at"] is not None),
         "information_gain": round(result.information_gain, 4),
         "load_avg": round(os.getloadavg()[0], 2),  # the machine's, as the mission ends
+        "cpu_steal_pct": steal_pct(ticks, cpu_ticks()),
     }
 
 

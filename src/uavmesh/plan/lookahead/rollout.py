@@ -3,11 +3,11 @@
 Each candidate gets a local patch of the belief (the cells its footprints can reach within
 the horizon) around its start pose -- one patch copied for all when they share the pose, as
 one UAV's search does; the fleet's fallback plans are scored in one batch from their own
-poses. Every step's footprints (a box as wide along each axis as they reach, less the tails
-that lie below everything in the patch) are laid out for the whole batch at once; then each
-step gathers from and writes into those patches with flat indices (one vectorised numpy pass
-per step: the only part that must run in order), and the gains of all raised cells are
-evaluated in one pass at the end. No simulator copies.
+poses. Every step's footprint box (as wide along each axis as they reach, less the tails
+that lie below everything in the patch) is worked out for the whole batch at once; then one
+compiled pass (:mod:`~uavmesh.plan.lookahead.kernel`) measures the steps in order -- the
+only part that must run in order -- raising patch cells in place, and the gains of all
+raised cells are evaluated in one pass at the end. No simulator copies.
 
 The reward is the environment's: step ``k`` flies (yaw first, then position, the same
 arithmetic as :meth:`~uavmesh.plan.sim.ExplorationSim.step`), decays the map, then measures
@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmesh.plan.lookahead.kernel import raise_footprints
 from uavmesh.plan.presets import Preset
 
 __all__ = ["BatchRollout", "FootprintTable", "Trajectories", "fly", "loiter_direction"]
@@ -53,6 +54,11 @@ class Trajectories:
     def cells(self) -> tuple[IntArray, IntArray]:
         return np.rint(self.x).astype(np.int64), np.rint(self.y).astype(np.int64)
 
+
+Footprints = tuple[FloatArray, FloatArray, FloatArray, bool,
+                   tuple[NDArray[np.bool_], NDArray[np.bool_]], NDArray[np.bool_], IntArray,
+                   tuple[int, int, int, int], IntArray, int]
+"""A batch's footprints, the arguments of :func:`raise_footprints` but the patches."""
 
 Poses = tuple[float, float, float] | FloatArray
 """One start pose ``(x, y, psi)`` for every candidate, or an ``(N, 3)`` array: one each."""
@@ -266,10 +272,10 @@ class BatchRollout:
         live: int,
         gains: FloatArray,
     ) -> None:
-        """Fill ``gains[:, :live]``: the footprints of every step are laid out first
-        (:meth:`_footprints`, no belief needed), then measured step by step -- the only part
-        that must run in order, as each step compares with what the earlier ones wrote --
-        and the gains of every raised cell are evaluated at the end in one pass."""
+        """Fill ``gains[:, :live]``: the footprints of every step are worked out first
+        (:meth:`_footprints`, no belief needed), then measured step by step in one compiled
+        pass -- the only part that must run in order, as each step compares with what the
+        earlier ones wrote -- and the gains of every raised cell are evaluated at the end."""
         p = self.preset
         n = traj.x.shape[0]
         patches, x0, y0, floor = self._patch(pose, live, n)
@@ -291,18 +297,9 @@ class BatchRollout:
         )
         if prints is None:
             return
-        fz, cells, steps = prints
-        flat = patches.reshape(-1)
-        events: list[tuple[int, IntArray, FloatArray, FloatArray]] = []
-        for k in steps.tolist():
-            z = flat.take(cells[k])
-            raised = np.flatnonzero(fz[k] > z)
-            if raised.size:
-                fr = fz[k].take(raised)
-                flat[cells[k].take(raised)] = fr
-                events.append((k, raised, z.take(raised), fr))
-        if events:
-            gains[:, :live] = self._evaluate_raised(events, scales, n, live, fz.shape[1] // n)
+        raised = raise_footprints(*prints, patches.reshape(-1))
+        if raised[0].size:
+            gains[:, :live] = self._evaluate_raised(*raised, scales, n, live)
 
     def _footprints(
         self,
@@ -313,14 +310,13 @@ class BatchRollout:
         floor: FloatArray,
         origin: tuple[IntArray, IntArray],
         size: int,
-    ) -> tuple[FloatArray, IntArray, IntArray] | None:
-        """Every step's footprints in the patches' frame, on one box for all steps and
-        candidates: ``(fz (K, N * B), cells (K, N * B), steps)`` with the flat patch index of
-        each box cell and the steps that measure anything; None: no step can raise a cell.
+    ) -> Footprints | None:
+        """Every step's footprints in the patches' frame, as :func:`raise_footprints` measures
+        them (all but the patches); None: no step can raise a cell.
 
-        ``fz`` is ``(base - centre) / scale + (amp / scale) ex ey`` (the simulator's values,
-        computed as the step-by-step rollout computed them) inside each step's box and
-        ``-inf`` outside it, so nothing there is raised. A step's box is as wide along each
+        A value is ``(base - centre) / scale + (amp / scale) ex ey`` (the simulator's values,
+        computed as the step-by-step rollout computed them) inside each step's box; nothing
+        outside it is raised. A step's box is as wide along each
         axis as its footprints reach, less the offsets that cannot raise any cell: a value
         ``ex[a] ey[b] + lift`` is at most ``ex[a] max(ey) + lift`` (float products are
         monotonic too) and a cell on the map is never below its patch's ``floor``; off the
@@ -331,7 +327,7 @@ class BatchRollout:
         """
         table = self.table
         h = self.half
-        n, live = cx.shape
+        n = cx.shape[0]
         lifts = (self.preset.footprint_base - self.centre) / scales
         nx, ny = self.preset.shape
         # Step-major from here on: (K, N, ...). Off the map a row is not todo (clipped).
@@ -359,38 +355,28 @@ class BatchRollout:
         used_y = np.flatnonzero(along_y[steps].any(axis=0))
         x_lo, x_hi = int(used_x[0]), int(used_x[-1]) + 1
         y_lo, y_hi = int(used_y[0]), int(used_y[-1]) + 1
-        wx, wy = x_hi - x_lo, y_hi - y_lo
-        # (K, N, wx, wy): each step's values, -inf outside its box and for rows not measuring.
-        fz = ex[:, :, x_lo:x_hi, None] * ey[:, :, None, y_lo:y_hi]
-        if self.centre != self.preset.footprint_base:
-            fz += lifts[:, None, None, None]
-        inside = (along_x[:, None, x_lo:x_hi, None] & todo[:, :, None, None]) & along_y[
-            :, None, None, y_lo:y_hi
-        ]
-        fz[~inside] = -np.inf
         rows = np.arange(n)[None, :]
         corner = (rows * size + (cx.T - origin[0][None, :] + x_lo - h)) * size + (
             cy.T - origin[1][None, :] + y_lo - h
-        )  # (K, N)
-        box = np.add.outer(np.arange(wx) * size, np.arange(wy)).reshape(-1)
-        cells = corner[:, :, None] + box[None, None, :]
-        return fz.reshape(live, -1), cells.reshape(live, -1), steps
+        )  # (K, N): the flat index of each box's first cell
+        add_lift = bool(self.centre != self.preset.footprint_base)
+        return (ex, ey, lifts, add_lift, (along_x, along_y), np.ascontiguousarray(todo), steps,
+                (x_lo, x_hi, y_lo, y_hi), np.ascontiguousarray(corner), size)
 
     def _evaluate_raised(
         self,
-        events: list[tuple[int, IntArray, FloatArray, FloatArray]],
+        steps: IntArray,
+        rows: IntArray,
+        zr: FloatArray,
+        fr: FloatArray,
         scales: FloatArray,
         n: int,
         live: int,
-        box: int,
     ) -> FloatArray:
-        """``(N, live)`` gains from the raised cells of each step ``(k, index in the step's
-        box, z before, z after)``: summed per candidate and step in box order, as measuring
-        step by step sums them."""
-        steps = np.concatenate([np.full(r.size, k) for k, r, _zr, _fr in events])
-        owner = np.concatenate([r // box for _k, r, _zr, _fr in events]) * live + steps
-        zr = np.concatenate([e[2] for e in events])
-        fr = np.concatenate([e[3] for e in events])
+        """``(N, live)`` gains from the raised cells ``(step, candidate, z before, z
+        after)``: summed per candidate and step in the order measured, as measuring step by
+        step sums them."""
+        owner = rows * live + steps
         centre = self.centre
         if self.decay != 1.0:
             scale = scales[steps]
