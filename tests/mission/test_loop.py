@@ -129,7 +129,13 @@ def test_planning_that_outgrows_its_round_at_this_rate_is_an_overrun(tmp_path: A
     slow.loop = loop
     loop.planner = slow  # type: ignore[assignment]
     clock.rate = 1.0  # type: ignore[attr-defined]
-    assert loop.overrun() == 0.0  # rounds assumed to take 0.05 s fit a 2-s round
+    assert loop.overrun() == 0.0
+    # At the ceiling the overrun is the lag allowed there; a little faster, more.
+    for lag in (0.0, 0.3):
+        clock.rate = loop.rate_ceiling(lag)  # type: ignore[attr-defined]
+        assert loop.overrun() == pytest.approx(lag)
+        clock.rate *= 1.1  # type: ignore[attr-defined]
+        assert loop.overrun() > lag  # rounds assumed to take 0.05 s fit a 2-s round
     clock.rate = 100.0  # type: ignore[attr-defined]
     # inside the round: its 0.2 s so far are 20 simulated s of a 2-s round (with headroom)
     loop.run_round(GPS0, GPS0 + 2.0, 0)

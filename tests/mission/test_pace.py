@@ -105,3 +105,29 @@ def test_each_slow_down_is_put_down_to_the_signal_that_lagged_most() -> None:
 def test_no_signals_no_lag() -> None:
     signals = LagSignals({})
     assert signals() == 0.0 and signals.worst is None
+
+
+def test_a_ceiling_holds_the_rate_without_counting_a_slow_down() -> None:
+    clock = FakeClock(2.0)
+    tops = iter([4.0] * 12 + [3.0] * 3 + [0.1])
+    asked: list[float] = []
+
+    def ceiling(lag: float) -> float:
+        asked.append(lag)
+        return next(tops)
+
+    config = PaceConfig(max_rate=10.0, min_rate=0.5, period_wall_s=0.0, initial_rate=2.0)
+    p = Pacer(clock, config, lambda: 0.0, ceilings={"planning time": ceiling})
+    rates = [p.update() for _ in range(16)]
+    assert rates[0] == pytest.approx(2.3) and max(rates) == 4.0  # grows, then held there
+    assert rates[12:15] == [3.0] * 3 and rates[-1] == 0.5  # follows it down, to the floor
+    assert p.slowed == 0 and not p.slowed_by  # a lag cuts; a ceiling only holds
+    assert asked == [config.caught_up_s] * 16
+
+
+def test_a_lag_still_cuts_below_a_ceiling() -> None:
+    clock = FakeClock(8.0)
+    config = PaceConfig(max_rate=10.0, min_rate=0.5, period_wall_s=0.0, initial_rate=8.0)
+    p = Pacer(clock, config, iter([5.0, 0.0]).__next__, ceilings={"c": lambda _lag: 9.0})
+    assert p.update() == pytest.approx(4.8) and p.slowed == 1
+    assert p.update() == pytest.approx(4.8 * 1.15)

@@ -253,6 +253,13 @@ class PlannerLoop:
         need = PLAN_HEADROOM * wall * self._rate() + self._latency() + self.config.uplink_lead_s
         return max(0.0, need - self.config.round_s)
 
+    def rate_ceiling(self, lag: float = 0.0) -> float:
+        """The highest clock rate at which :meth:`overrun`, from the rounds timed so far, stays
+        at or under ``lag``: the pacer holds the clock there rather than growing it into
+        the overrun and then cutting it."""
+        room = self.config.round_s + lag - self._latency() - self.config.uplink_lead_s
+        return max(0.0, room) / (PLAN_HEADROOM * self._plan_wall)
+
     def _rounds(self) -> None:
         start = self._align_up(self.picture.gps0 + FIRST_PLAN_S)
         round_id = 0

@@ -7,6 +7,11 @@ host rather than the radio. The :class:`Pacer` measures the lag in simulated sec
 oldest sample waiting on board, the planner's late rounds) and lowers the clock's rate while
 the system is behind, raising it again, up to ``speed``, once it has caught up (AIMD, as
 congestion control does: cut hard, grow gently).
+
+Where a part of the pipeline can say outright how fast it can go -- the planner knows how
+long its rounds take, so the highest rate at which one still fits its round -- that rate is a
+*ceiling*: the clock runs at most there, instead of growing past it until the lag shows and
+then being cut hard.
 """
 
 from __future__ import annotations
@@ -97,12 +102,15 @@ class Pacer:
 
     Call :meth:`update` often (the mission's flight loop does); it acts at most every
     ``period_wall_s``. ``slowed`` counts the times it had to slow down; with
-    :class:`LagSignals` as ``lag``, ``slowed_by`` counts them per signal.
+    :class:`LagSignals` as ``lag``, ``slowed_by`` counts them per signal. ``ceilings``: named
+    rates the clock never runs above, each given ``caught_up_s`` (the lag it may have there)
+    at every look; holding the rate under one is not a slow-down.
     """
 
     clock: RateClock
     config: PaceConfig
     lag: Callable[[], float]
+    ceilings: Mapping[str, Callable[[float], float]] = field(default_factory=dict)
     history: list[PaceSample] = field(default_factory=list)
     slowed: int = 0
     slowed_by: collections.Counter[str] = field(default_factory=collections.Counter)
@@ -125,11 +133,14 @@ class Pacer:
                 return self.clock.rate
             self._last = wall
             lag = self.lag()
-            rate = self._next_rate(self.clock.rate, lag)
+            cut = self._next_rate(self.clock.rate, lag)
+            if cut < self.clock.rate:
+                self.slowed += 1
+                self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
+            rate = cut
+            for ceiling in self.ceilings.values():
+                rate = min(rate, max(self.config.min_rate, ceiling(self.config.caught_up_s)))
             if rate != self.clock.rate:
-                if rate < self.clock.rate:
-                    self.slowed += 1
-                    self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
                 self.clock.set_rate(rate)
             self.history.append(PaceSample(wall - self._wall0, self.clock.now() - self._sim0,
                                            rate, lag))

@@ -203,7 +203,8 @@ class Mission:
         monitor = LinkMonitor(c.hostnames)
         loop = PlannerLoop(LoopSettings.of(c), picture, planner, station, typestore, clock,
                            truth_wind=world.true_wind(), latency=monitor.latency)
-        pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, monitor, clock))
+        pacer = Pacer(clock, self._pace_config(), self._lag_of(fleet, loop, monitor, clock),
+                      ceilings={"planning time": loop.rate_ceiling})
         live = _Live(fleet, store, station, loop, monitor, picture, clock, gps0,
                      time.monotonic(), pacer)
         self.live = live
