@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-HEAVY = ("numpy", "scipy", "torch", "gymnasium", "rosbags", "digi.xbee", "matplotlib")
+HEAVY = ("numpy", "scipy", "torch", "gymnasium", "rosbags", "digi.xbee", "matplotlib", "numba")
 """Each costs tenths of a second of CPU to import (numpy alone about a quarter)."""
 
 BUILD_PARSER = f"""
