@@ -85,7 +85,7 @@ def test_a_slow_start_begins_at_the_initial_rate_and_grows() -> None:
     p = Pacer(clock, config, lambda: 0.0)
     assert clock.rate == 1.0
     rates = [p.update() for _ in range(20)]
-    assert rates[0] == pytest.approx(1.15) and rates[-1] == 5.0
+    assert rates[0] == pytest.approx(config.start_factor) and rates[-1] == 5.0
 
 
 def test_each_slow_down_is_put_down_to_the_signal_that_lagged_most() -> None:
@@ -119,7 +119,7 @@ def test_a_ceiling_holds_the_rate_without_counting_a_slow_down() -> None:
     config = PaceConfig(max_rate=10.0, min_rate=0.5, period_wall_s=0.0, initial_rate=2.0)
     p = Pacer(clock, config, lambda: 0.0, ceilings={"planning time": ceiling})
     rates = [p.update() for _ in range(16)]
-    assert rates[0] == pytest.approx(2.3) and max(rates) == 4.0  # grows, then held there
+    assert rates[0] == pytest.approx(3.0) and max(rates) == 4.0  # grows, then held there
     assert rates[12:15] == [3.0] * 3 and rates[-1] == 0.5  # follows it down, to the floor
     assert p.slowed == 0 and not p.slowed_by  # a lag cuts; a ceiling only holds
     assert asked == [config.caught_up_s] * 16
@@ -131,3 +131,13 @@ def test_a_lag_still_cuts_below_a_ceiling() -> None:
     p = Pacer(clock, config, iter([5.0, 0.0]).__next__, ceilings={"c": lambda _lag: 9.0})
     assert p.update() == pytest.approx(4.8) and p.slowed == 1
     assert p.update() == pytest.approx(4.8 * 1.15)
+
+
+def test_the_slow_start_grows_fast_until_the_first_slow_down_then_gently() -> None:
+    clock = FakeClock(1.0)
+    config = PaceConfig(max_rate=100.0, min_rate=0.5, period_wall_s=0.0, initial_rate=1.0)
+    p = Pacer(clock, config, iter([0.0] * 4 + [5.0] + [0.0] * 3).__next__)
+    rates = [p.update() for _ in range(8)]
+    assert rates[:4] == pytest.approx([1.5, 2.25, 3.375, 5.0625])
+    assert rates[4] == pytest.approx(5.0625 * 0.6)
+    assert rates[5:] == pytest.approx([rates[4] * 1.15**k for k in (1, 2, 3)])

@@ -1,4 +1,4 @@
-"""The rollout's compiled pass raises the same cells, with the same values and in the same
+"""The rollout's compiled passes raise the same cells, with the same values and in the same
 order, as measuring step by step with numpy (the rollout's earlier form, kept here as the
 reference)."""
 
@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavmesh.plan.lookahead.kernel import raise_footprints
+from uavmesh.plan.lookahead.kernel import footprint_box, raise_footprints
 
 
 def _numpy_reference(ex, ey, lifts, add_lift, boxes, todo, steps, window, corner, size, flat):
@@ -85,3 +85,35 @@ def test_nothing_measured_raises_nothing() -> None:
                               np.zeros((2, 1), bool), np.arange(2), (0, 3, 0, 3),
                               np.zeros((2, 1), np.int64), 3, flat)
     assert all(r.size == 0 for r in raised) and (flat == 0).all()
+
+
+def _numpy_box(factor, other, lifts, floor, todo, keep_all, reach):
+    """The offsets each step's box keeps, as the rollout worked them out with numpy."""
+    half = factor.shape[2] // 2
+    offsets = np.abs(np.arange(-half, half + 1))
+    top = factor * other.max(axis=2)[:, :, None]
+    top += lifts[:, None, None]
+    need = top > floor[None, :, None]
+    need[keep_all] = True
+    need &= todo[:, :, None]
+    widest = np.where(todo, reach, -1).max(axis=1)
+    return need.any(axis=1) & (offsets[None, :] <= widest[:, None])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6), st.integers(1, 4), st.integers(0, 4),
+       st.booleans())
+def test_the_compiled_box_keeps_the_offsets_numpy_kept(seed: int, k: int, n: int, h: int,
+                                                       few: bool) -> None:
+    rng = np.random.default_rng(seed)
+    width = 2 * h + 1
+    factor, other = rng.random((k, n, width)), rng.random((k, n, width))
+    lifts, floor = rng.normal(-0.3, 0.2, k), rng.normal(0.0, 0.3, n)
+    if few:  # ties between a value and its floor, and unreachable floors
+        factor, other = (rng.choice([0.0, 0.5, 1.0], (k, n, width)) for _ in range(2))
+        lifts = rng.choice([0.0, -0.25], k)
+        floor = rng.choice([-0.25, 0.0, 0.25, np.inf], n)
+    todo, keep_all = rng.random((k, n)) < 0.7, rng.random(k) < 0.2
+    reach = rng.integers(0, h + 1, (k, n))
+    args = (factor, other, lifts, floor, todo, keep_all, reach)
+    np.testing.assert_array_equal(footprint_box(*args), _numpy_box(*args))

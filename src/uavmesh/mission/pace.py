@@ -47,6 +47,9 @@ class PaceConfig:
     """A lag below this lets it speed up again."""
     slow_factor: float = 0.6
     speed_up_factor: float = 1.15
+    start_factor: float = 1.5
+    """The growth per look until the first slow-down (a slow start, as TCP's: from
+    ``initial_rate`` up to what the machine carries in a few looks, then gently)."""
     period_wall_s: float = 0.25
     """Wall seconds between two looks at the lag."""
     initial_rate: float | None = None
@@ -59,8 +62,9 @@ class PaceConfig:
                              f"{self.max_rate}")
         if not 0 <= self.caught_up_s < self.behind_s:
             raise ValueError("pace needs 0 <= caught_up_s < behind_s")
-        if not (0 < self.slow_factor < 1 < self.speed_up_factor):
-            raise ValueError("pace needs slow_factor in (0, 1) and speed_up_factor > 1")
+        if not (0 < self.slow_factor < 1 < self.speed_up_factor <= self.start_factor):
+            raise ValueError("pace needs slow_factor in (0, 1) and 1 < speed_up_factor <= "
+                             "start_factor")
 
     @property
     def start_rate(self) -> float:
@@ -117,6 +121,8 @@ class Pacer:
     _wall0: float = 0.0
     _sim0: float | None = None
     _last: float = float("-inf")
+    _starting: bool = True
+    """Still in the slow start: no slow-down yet."""
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
@@ -135,6 +141,7 @@ class Pacer:
             lag = self.lag()
             cut = self._next_rate(self.clock.rate, lag)
             if cut < self.clock.rate:
+                self._starting = False
                 self.slowed += 1
                 self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
             rate = cut
@@ -151,7 +158,8 @@ class Pacer:
         if lag > c.behind_s:
             return max(c.min_rate, rate * c.slow_factor)
         if lag < c.caught_up_s:
-            return min(c.max_rate, rate * c.speed_up_factor)
+            grow = c.start_factor if self._starting else c.speed_up_factor
+            return min(c.max_rate, rate * grow)
         return rate
 
     def achieved(self) -> float | None:

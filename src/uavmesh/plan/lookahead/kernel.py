@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-__all__ = ["raise_footprints"]
+__all__ = ["footprint_box", "raise_footprints"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -61,6 +61,46 @@ def _raise(ex: FloatArray, ey: FloatArray, lifts: FloatArray, add_lift: bool,
                         ev_after[count] = value
                         count += 1
     return count
+
+
+@njit(cache=True, nogil=True)
+def _box(factor: FloatArray, other: FloatArray, lifts: FloatArray, floor: FloatArray,
+         todo: BoolArray, keep_all: BoolArray, reach: IntArray, out: BoolArray) -> None:
+    steps, rows, width = factor.shape
+    half = width // 2
+    for k in range(steps):
+        widest = -1
+        for row in range(rows):
+            if todo[k, row] and reach[k, row] > widest:
+                widest = reach[k, row]
+        for a in range(width):
+            out[k, a] = False
+        for row in range(rows):
+            if not todo[k, row]:
+                continue
+            top = other[k, row, 0]
+            for b in range(1, width):
+                if other[k, row, b] > top:
+                    top = other[k, row, b]
+            for a in range(width):
+                if out[k, a] or abs(a - half) > widest:
+                    continue
+                if keep_all[k] or factor[k, row, a] * top + lifts[k] > floor[row]:
+                    out[k, a] = True
+
+
+def footprint_box(factor: FloatArray, other: FloatArray, lifts: FloatArray, floor: FloatArray,
+                  todo: BoolArray, keep_all: BoolArray, reach: IntArray) -> BoolArray:
+    """``(K, 2h + 1)``: the offsets along ``factor``'s axis that each step's box keeps.
+
+    An offset is kept where some row that measures (``todo`` ``(K, N)``) reaches it
+    (``reach`` ``(K, N)``: its footprint's half-width on that axis) and could raise a cell
+    there: ``factor[a] * max(other) + lift`` above the row's ``floor`` (``(N,)``), or every
+    offset of a step in ``keep_all`` ``(K,)``. ``factor``, ``other``: ``(K, N, 2h + 1)``.
+    """
+    out = np.empty((factor.shape[0], factor.shape[2]), dtype=np.bool_)
+    _box(factor, other, lifts, floor, todo, keep_all, reach, out)
+    return out
 
 
 def raise_footprints(

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from uavmesh.plan.lookahead.kernel import raise_footprints
+from uavmesh.plan.lookahead.kernel import footprint_box, raise_footprints
 from uavmesh.plan.presets import Preset
 
 __all__ = ["BatchRollout", "FootprintTable", "Trajectories", "fly", "loiter_direction"]
@@ -336,18 +336,12 @@ class BatchRollout:
         ex, ey = table.factors(at_x, at_y)  # (K, N, 2h + 1) each
         if self.decay != 1.0:
             ex /= scales[:, None, None]
-        offsets = np.abs(np.arange(-h, h + 1))
         no_trim = lifts > self.preset.footprint_base - self.centre
-        ranges = []
-        for factor, other, reach in ((ex, ey, table.reach_x), (ey, ex, table.reach_y)):
-            top = factor * other.max(axis=2)[:, :, None]
-            top += lifts[:, None, None]
-            need = top > floor[None, :, None]
-            need[no_trim] = True
-            need &= todo[:, :, None]
-            widest = np.where(todo, reach[at_x, at_y], -1).max(axis=1)  # (K,)
-            ranges.append(need.any(axis=1) & (offsets[None, :] <= widest[:, None]))
-        along_x, along_y = ranges  # (K, 2h + 1): each step's box
+        todo = np.ascontiguousarray(todo)
+        along_x, along_y = (  # (K, 2h + 1): each step's box
+            footprint_box(factor, other, lifts, floor, todo, no_trim, reach[at_x, at_y])
+            for factor, other, reach in ((ex, ey, table.reach_x), (ey, ex, table.reach_y))
+        )
         steps = np.flatnonzero(along_x.any(axis=1) & along_y.any(axis=1))
         if not steps.size:
             return None
@@ -360,7 +354,7 @@ class BatchRollout:
             cy.T - origin[1][None, :] + y_lo - h
         )  # (K, N): the flat index of each box's first cell
         add_lift = bool(self.centre != self.preset.footprint_base)
-        return (ex, ey, lifts, add_lift, (along_x, along_y), np.ascontiguousarray(todo), steps,
+        return (ex, ey, lifts, add_lift, (along_x, along_y), todo, steps,
                 (x_lo, x_hi, y_lo, y_hi), np.ascontiguousarray(corner), size)
 
     def _evaluate_raised(
