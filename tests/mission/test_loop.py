@@ -6,6 +6,7 @@ import math
 import time
 from typing import Any
 
+import numpy as np
 import pytest
 
 from uavmesh.clock import ManualClock
@@ -19,6 +20,7 @@ from uavmesh.mission.tracks import GeoFrame
 from uavmesh.mission.world import build_world
 from uavmesh.msgs import ROLL_PLAN_TYPE, load_typestore
 from uavmesh.plan.presets import get_preset
+from uavmesh.plan.wind_estimate import wind_rmse
 from uavmesh.timescale import gps_to_unix
 from uavmesh.uav.config import DEFAULT_ORIGIN
 from uavmesh.world.sensors import GeoOrigin
@@ -86,6 +88,19 @@ def test_a_round_plans_from_the_rows_and_sends_each_plan_twice(tmp_path: Any) ->
     assert loop.picture.winds and loop.history[-1].entropy_measured > 0
     assert math.isfinite(loop.history[-1].wind_rmse)
     assert loop.logs["uav1"].planned_roll(GPS0 + 6.1) is not None
+
+
+def test_the_planner_fits_the_rounds_wind_estimate_as_the_picture_would(tmp_path: Any) -> None:
+    loop, _sender, _clock = make_loop(tmp_path)
+    feed_straight_flight(loop, 5.0)
+    loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 0)
+    estimate = loop.picture.estimate
+    assert estimate is loop.planner.wind and np.abs(estimate).max() > 0.05
+    assert loop.picture.estimate_points == len(loop.picture.winds) > 0
+    config = loop.config
+    refit = loop.picture.refit_wind(config.wind_points, config.wind_noise)
+    np.testing.assert_array_equal(refit, estimate)  # the same bits as fitting it here
+    assert loop.history[-1].wind_rmse == wind_rmse(estimate, loop.truth_wind)
 
 
 def test_no_plans_after_the_uplink_is_cut(tmp_path: Any) -> None:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from uavmesh.mission.errors import MissionError
-from uavmesh.mission.planner import RoundInput, RoundPlanner
+from uavmesh.mission.planner import RoundInput, RoundPlanner, WindSamples
 from uavmesh.mission.planworker import PlannerWorker
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.belief import BeliefMap
@@ -35,6 +36,21 @@ def test_the_worker_plans_the_same_rounds_and_keeps_its_state_between_them(polic
         assert worker.geofence_cuts == here.geofence_cuts
     if policy == "greedy":
         assert here.geofence_cuts[1] > 0  # the aircraft at x = 96 heading east is turned back
+
+
+def test_the_worker_fits_the_wind_it_plans_on_as_the_mission_would() -> None:
+    rng = np.random.default_rng(4)
+    samples = WindSamples(np.column_stack([rng.integers(0, 60, (40, 2)),
+                                           rng.normal(0.2, 0.05, (40, 2))]), 30, 0.02)
+    belief, _wind, rin = inputs(0)
+    here = RoundPlanner(PRESET, 2, "lookahead", seed=3)
+    with PlannerWorker(PRESET, 2, "lookahead", seed=3) as worker:
+        plans = worker.plan(belief, samples, rin)
+        with threadpool_limits(limits=1):  # as in the mission's process
+            assert plans == here.plan(belief, samples, rin)
+            np.testing.assert_array_equal(worker.wind, samples.fit(PRESET.shape))
+    np.testing.assert_array_equal(worker.wind, here.wind)
+    assert np.abs(worker.wind).max() > 0.1
 
 
 def test_a_failing_worker_is_a_mission_error() -> None:

@@ -3,9 +3,10 @@
 Round ``k`` covers GPS times ``[T_k, T_k + H dt)`` with ``T_{k+1} = T_k + H dt``. The thread
 wakes ``uplink_lead_s`` plus its own (measured) planning time before ``T_k``, folds the rows
 received since the last round into the :class:`~uavmesh.mission.picture.GroundPicture`,
-refits the wind estimate, estimates each aircraft's pose at ``T_k`` from its fixes and the
-rolls it was sent (:mod:`uavmesh.mission.predict`), plans the round
-(:class:`~uavmesh.mission.planner.RoundPlanner`) and sends each aircraft its ``RollPlan``
+estimates each aircraft's pose at ``T_k`` from its fixes and the rolls it was sent
+(:mod:`uavmesh.mission.predict`), has the planner
+(:class:`~uavmesh.mission.planner.RoundPlanner`, in its worker process) refit the wind
+estimate to the located winds and plan the round, and sends each aircraft its ``RollPlan``
 (``header.stamp`` = ``T_k``) through the ground station. When it wakes too late for ``T_k``
 (a slow machine) it moves the round to the next start it can still make; in between, the
 aircraft loiter (:mod:`uavmesh.sim.failsafe`).
@@ -36,7 +37,7 @@ from uavmesh.ground.feed import RowCallback, Subscription
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.picture import GroundPicture
-from uavmesh.mission.planner import RoundInput, RoundPlanning
+from uavmesh.mission.planner import RoundInput, RoundPlanning, WindSamples
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.sim import Plan
@@ -283,11 +284,13 @@ class PlannerLoop:
         t0 = self._round_began = time.perf_counter()
         try:
             with self._lock:
-                self._refresh(now)
+                samples = self._refresh(now)
                 fitted, poses, predicted = self._poses(start)
                 rin = RoundInput(self.picture.step_of(start), poses, predicted)
-                rolls = self.planner.plan(self.picture.belief, self.picture.estimate, rin)
+                rolls = self.planner.plan(self.picture.belief, samples, rin)
                 sent = self._send(start, round_id, rolls) if self._uplink_on(now) else ()
+                self.picture.adopt_wind(self.planner.wind, int(samples.measurements.shape[0]))
+                self._record(now)
         finally:
             self._round_began = None
         wall = time.perf_counter() - t0
@@ -303,11 +306,13 @@ class PlannerLoop:
         cut = self.config.cut_uplink_at_s
         return cut is None or self.mission_time(now) < cut
 
-    def _refresh(self, now: float) -> None:
+    def _refresh(self, now: float) -> WindSamples:
+        """Fold in the rows received; the located winds for the planner to fit the round's
+        wind estimate to (in its worker process, off this interpreter)."""
         self._drain()
         self.picture.update(now)
-        self.picture.refit_wind(self.config.wind_points, self.config.wind_noise)
-        self._record(now)
+        return WindSamples(self.picture.wind_measurements(), self.config.wind_points,
+                           self.config.wind_noise)
 
     def _record(self, now: float) -> None:
         rmse = math.nan

@@ -192,6 +192,12 @@ class GroundPicture:
         arr[:, :2] = np.rint(arr[:, :2])
         return arr
 
+    def adopt_wind(self, estimate: FloatArray, points: int) -> None:
+        """Take ``estimate``, fitted elsewhere to ``points`` located winds, as the wind
+        estimate (the planner fits it: :class:`~uavmesh.mission.planner.WindSamples`)."""
+        self.estimate = estimate
+        self.estimate_points = points
+
     def refit_wind(self, max_points: int, noise_std: float) -> FloatArray:
         """Fit the wind estimate to the located winds (GP, ``max_points`` at most, measurement
         noise ``noise_std`` cells/s)."""

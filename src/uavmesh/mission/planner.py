@@ -54,7 +54,7 @@ from uavmesh.plan.sim import ExplorationSim
 from uavmesh.plan.turntaking import TurnTakingPlanner
 from uavmesh.sim.failsafe import SafeLoiter
 
-__all__ = ["RoundInput", "RoundPlanner", "RoundPlanning"]
+__all__ = ["RoundInput", "RoundPlanner", "RoundPlanning", "WindSamples"]
 
 log = logging.getLogger(__name__)
 
@@ -75,15 +75,37 @@ class RoundInput:
     """Cells each aircraft flies before the start whose winds have not arrived yet."""
 
 
+@dataclass(frozen=True)
+class WindSamples:
+    """Located winds to fit the round's wind estimate to, where the planner runs (a worker
+    process fits them without holding the radio threads' interpreter)."""
+
+    measurements: FloatArray
+    """``(n, 4)`` rows ``(cx, cy, u, v)`` (:meth:`GroundPicture.wind_measurements`)."""
+    max_points: int
+    noise_std: float
+
+    def fit(self, shape: tuple[int, int]) -> FloatArray:
+        """The GP estimate ``(2, X, Y)``, as :meth:`GroundPicture.refit_wind` fits it (the
+        same bits where BLAS runs on one thread, as in the mission's process and its
+        planner's worker)."""
+        from uavmesh.plan.wind_estimate import fit_wind
+
+        return fit_wind(self.measurements, shape, max_points=self.max_points,
+                        noise=max(self.noise_std**2, 1e-6))
+
+
 class RoundPlanning(Protocol):
     """What the planner loop plans with: a :class:`RoundPlanner`, here or in a worker
     process (:class:`~uavmesh.mission.planworker.PlannerWorker`)."""
 
     geofence_cuts: list[int]
+    wind: FloatArray
+    """The wind estimate the last round was planned on."""
 
     def warm_up(self, prior: FloatArray) -> None: ...
 
-    def plan(self, belief: BeliefMap, wind: FloatArray,
+    def plan(self, belief: BeliefMap, wind: FloatArray | WindSamples,
              rin: RoundInput) -> list[tuple[float, ...] | None]: ...
 
 
@@ -98,6 +120,8 @@ class RoundPlanner:
                                            gravity=preset.gravity, dt=preset.dt)
         self.geofence_cuts = [0] * n_uavs
         """Plans cut by the geofence, per aircraft."""
+        self.wind: FloatArray = np.zeros((2, *preset.shape))
+        """The wind estimate the last round was planned on."""
         self.n = n_uavs
         self.policy_name = policy
         self.horizon = horizon
@@ -165,10 +189,12 @@ class RoundPlanner:
 
     # -- planning --------------------------------------------------------------------------------
 
-    def plan(self, belief: BeliefMap, wind: FloatArray,
+    def plan(self, belief: BeliefMap, wind: FloatArray | WindSamples,
              rin: RoundInput) -> list[tuple[float, ...] | None]:
-        """Roll plans (radians, ``horizon`` each) per aircraft; None where none can be made."""
-        world = self.world(belief, wind, rin)
+        """Roll plans (radians, ``horizon`` each) per aircraft; None where none can be made.
+        ``wind``: the estimate, or the samples to fit it to first (then :attr:`wind`)."""
+        self.wind = wind.fit(self.preset.shape) if isinstance(wind, WindSamples) else wind
+        world = self.world(belief, self.wind, rin)
         for i in range(self.n):
             if not world.alive[i]:
                 self._fresh[i] = True

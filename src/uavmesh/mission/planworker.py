@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from uavmesh.mission.config import ROUND_STEPS
 from uavmesh.mission.errors import MissionError
 from uavmesh.mission.lifetime import die_with_parent
-from uavmesh.mission.planner import RoundInput, RoundPlanner
+from uavmesh.mission.planner import RoundInput, RoundPlanner, WindSamples
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.presets import Preset
 from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
@@ -47,7 +47,10 @@ _planner: RoundPlanner | None = None
 def _start(preset: Preset, n_uavs: int, policy: str, seed: int, sac_dir: Path | None,
            horizon: int, loiter: SafeLoiter | None, parent: int) -> None:
     global _planner
+    from threadpoolctl import threadpool_limits
+
     die_with_parent(parent)  # a mission killed outright must not leave its planner running
+    threadpool_limits(limits=1)  # as in the mission's process: the wind fit's same bits
     _planner = RoundPlanner(preset, n_uavs, policy, seed=seed, sac_dir=sac_dir,
                             horizon=horizon, loiter=loiter)
 
@@ -57,10 +60,12 @@ def _warm_up(prior: FloatArray) -> None:
     _planner.warm_up(prior)
 
 
-def _plan(confidence: FloatArray, wind: FloatArray, rin: RoundInput) -> tuple[Plans, list[int]]:
+def _plan(confidence: FloatArray, wind: FloatArray | WindSamples,
+          rin: RoundInput) -> tuple[Plans, list[int], FloatArray]:
     assert _planner is not None
     belief = BeliefMap.from_preset(_planner.preset, confidence)
-    return _planner.plan(belief, wind, rin), list(_planner.geofence_cuts)
+    plans = _planner.plan(belief, wind, rin)
+    return plans, list(_planner.geofence_cuts), _planner.wind
 
 
 class PlannerWorker:
@@ -75,6 +80,8 @@ class PlannerWorker:
         self.horizon = horizon
         self.geofence_cuts = [0] * n_uavs
         """Plans cut by the geofence, per aircraft (as of the last round)."""
+        self.wind: FloatArray = np.zeros((2, *preset.shape))
+        """The wind estimate the last round was planned on (fitted in the worker)."""
         self._pool = ProcessPoolExecutor(
             max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_start,
             initargs=(preset, n_uavs, policy, seed, sac_dir, horizon, loiter, os.getpid()))
@@ -83,10 +90,11 @@ class PlannerWorker:
         """Start the worker and plan its throw-away round (see :meth:`RoundPlanner.warm_up`)."""
         self._call(_warm_up, prior, timeout=WORKER_START_S)
 
-    def plan(self, belief: BeliefMap, wind: FloatArray,
+    def plan(self, belief: BeliefMap, wind: FloatArray | WindSamples,
              rin: RoundInput) -> list[tuple[float, ...] | None]:
-        """The round's plans, as :meth:`RoundPlanner.plan` makes them (in the worker)."""
-        plans, cuts = self._call(_plan, belief.confidence, wind, rin, timeout=None)
+        """The round's plans, as :meth:`RoundPlanner.plan` makes them (in the worker, which
+        also fits ``wind`` where it is samples)."""
+        plans, cuts, self.wind = self._call(_plan, belief.confidence, wind, rin, timeout=None)
         self.geofence_cuts = cuts
         return plans
 
