@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uavmesh.ground.schema import Row
 from uavmesh.mission.picture import FIX_TYPE, GAS_TYPE, WIND_TYPE, GroundPicture
@@ -126,3 +128,22 @@ def test_information_gain_is_what_measured_beats_unmeasured_by() -> None:
     expected = (unmeasured.entropy() - p.belief.entropy()) / p.initial_entropy
     assert expected > 0 and p.information_gain() == pytest.approx(expected)
     assert p.information_gain() > p.entropy_removed()  # net of decay is the harsher number
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([1.0, 2.0, 2.5, 3.0]), st.sampled_from([3.0, 4.4]),
+                          st.floats(0, 49), st.floats(-1, 1), st.floats(-1, 1)),
+                min_size=1, max_size=40),
+       st.lists(st.integers(1, 8), min_size=1, max_size=10))
+def test_wind_measurements_keep_time_order_as_winds_arrive_in_batches(
+        winds: list[tuple[float, float, float, float, float]], batches: list[int]) -> None:
+    p = picture()
+    at = 0
+    for size in [*batches, len(winds)]:  # out of order across batches, ties in time
+        p.winds.extend(winds[at:at + size])
+        at += size
+        if not p.winds:
+            continue
+        expected = np.array(sorted(p.winds))[:, 1:]
+        expected[:, :2] = np.rint(expected[:, :2])
+        np.testing.assert_array_equal(p.wind_measurements(), expected)

@@ -87,6 +87,9 @@ class GroundPicture:
         self.uavs: dict[str, _Uav] = {h: _Uav() for h in hostnames}
         self.winds: list[tuple[float, float, float, float, float]] = []
         """Located winds: ``(t, x, y, u, v)``."""
+        self._wind_rows = np.zeros((0, 5))
+        """:attr:`winds` so far as an array sorted as ``sorted()`` sorts the tuples (kept up to
+        date by :meth:`wind_measurements`: a round's new winds only re-sort the recent end)."""
         self.gas: list[tuple[float, float, float, float]] = []
         """Located gas samples: ``(t, x, y, ppm)``."""
         self.counters = PictureCounters()
@@ -188,7 +191,16 @@ class GroundPicture:
         """Located winds as ``(n, 4)`` rows ``(cx, cy, u, v)`` in time order (cells rounded)."""
         if not self.winds:
             return np.zeros((0, 4))
-        arr = np.array(sorted(self.winds), dtype=np.float64)[:, 1:]
+        rows = self._wind_rows
+        if rows.shape[0] < len(self.winds):
+            new = np.array(self.winds[rows.shape[0]:], dtype=np.float64)
+            # Rows older than every new one keep their place; the rest is sorted again,
+            # by time, ties by x, y, u, v (the order sorted() gives the tuples).
+            cut = int(np.searchsorted(rows[:, 0], new[:, 0].min(), side="left"))
+            tail = np.concatenate([rows[cut:], new])
+            rows = self._wind_rows = np.concatenate([rows[:cut],
+                                                     tail[np.lexsort(tail.T[::-1])]])
+        arr = rows[:, 1:].copy()
         arr[:, :2] = np.rint(arr[:, :2])
         return arr
 
