@@ -290,3 +290,34 @@ def test_footprint_factors_computed_on_demand_are_the_whole_tables() -> None:
     np.testing.assert_array_equal(ey, whole.ey[cx, cy])
     np.testing.assert_array_equal(lazy.ex, whole.ex)  # the rest filled when asked for
     assert (whole.ex[0, 0, : whole.half] == 0).all()  # off the map
+
+
+def _fleet(sim: ExplorationSim) -> tuple[LookaheadPlanner, list[PolicyContext]]:
+    planner = LookaheadPlanner([LookaheadPolicy(TINY) for _ in range(sim.n_uavs)])
+    ctxs = [PolicyContext(sim, i, np.random.default_rng(i)) for i in range(sim.n_uavs)]
+    planner.reset(sim, ctxs)
+    return planner, ctxs
+
+
+def test_actions_ahead_are_what_stepping_the_world_would_fly() -> None:
+    sim = world("uavmesh", 5, n=3)
+    sim.alive[2] = False  # a UAV that no longer flies gets none
+    flown = sim.copy()
+    stepped, ctxs = _fleet(flown)
+    rows: list[list[float]] = [[], [], []]
+    for _ in range(TINY.replan_every):
+        step = stepped.actions(flown, ctxs)
+        for i, a in enumerate(step):
+            if a is not None:
+                rows[i].append(a)
+        flown.step(step)
+    planner, ahead_ctxs = _fleet(sim)
+    ahead = planner.actions_ahead(sim, ahead_ctxs, TINY.replan_every)
+    assert ahead == rows and ahead[2] == [] and len(ahead[0]) == TINY.replan_every
+    assert sim.steps == 0  # nothing was stepped
+
+
+def test_no_actions_ahead_past_the_next_replanning() -> None:
+    sim = world("uavmesh", 5, n=2)
+    planner, ctxs = _fleet(sim)
+    assert planner.actions_ahead(sim, ctxs, TINY.replan_every + 1) is None

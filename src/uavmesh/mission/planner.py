@@ -279,6 +279,12 @@ class RoundPlanner:
         stepper = planner_for(self._policies)
         if not isinstance(stepper, IndependentPlanner):
             stepper.reset(sim, contexts)  # a joint planner plans each round's world afresh
+        from uavmesh.plan.lookahead import LookaheadPlanner  # (numba: only where it plans)
+
+        if isinstance(stepper, LookaheadPlanner):
+            ahead = stepper.actions_ahead(sim, contexts, self.horizon)
+            if ahead is not None:  # the round's search made every plan: nothing to step
+                return [self._pad(ahead[i]) if planned[i] else None for i in range(self.n)]
         for _ in range(self.horizon):
             if sim.done:
                 break

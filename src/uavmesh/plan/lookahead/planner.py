@@ -167,6 +167,28 @@ class LookaheadPlanner:
             for i in range(sim.n_uavs)
         ]
 
+    def actions_ahead(
+        self, sim: ExplorationSim, contexts: Sequence[PolicyContext], steps: int
+    ) -> list[list[float]] | None:
+        """The actions of the next ``steps`` steps for every UAV (empty for one that no longer
+        flies), read off the plans without stepping ``sim``, where no UAV would replan
+        within them -- as a mission's round, one search per round; None otherwise (step the
+        world with :meth:`actions` instead). Each UAV's plan is on the map all along
+        (accepted plans and fallbacks are), so stepping would give the same."""
+        first = self.actions(sim, contexts)
+        out: list[list[float]] = []
+        for i, action in enumerate(first):
+            if action is None:
+                out.append([])
+                continue
+            policy = self.policies[i]
+            assert policy.plan is not None
+            offset = sim.steps - policy.plan_start
+            if offset + steps > policy.config.replan_every:
+                return None
+            out.append([float(a) for a in policy.plan.actions[offset:offset + steps]])
+        return out
+
     def _share_table(self, uav: int) -> LookaheadPolicy:
         """UAV ``uav``'s policy, given the fleet's footprint table (one wind, one table: in a
         mission every round has a new wind estimate); call :meth:`_keep_table` after."""
