@@ -47,10 +47,13 @@ _planner: RoundPlanner | None = None
 def _start(preset: Preset, n_uavs: int, policy: str, seed: int, sac_dir: Path | None,
            horizon: int, loiter: SafeLoiter | None, parent: int) -> None:
     global _planner
+    import scipy.linalg  # noqa: F401  (its own BLAS: loaded before the limit, so limited too)
     from threadpoolctl import threadpool_limits
 
     die_with_parent(parent)  # a mission killed outright must not leave its planner running
-    threadpool_limits(limits=1)  # as in the mission's process: the wind fit's same bits
+    # One BLAS thread, as in the mission's process: the wind fit's same bits, and no BLAS
+    # threads spinning after each fit on the core the mission's radio threads need.
+    threadpool_limits(limits=1)
     _planner = RoundPlanner(preset, n_uavs, policy, seed=seed, sac_dir=sac_dir,
                             horizon=horizon, loiter=loiter)
 
