@@ -7,7 +7,8 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from uavmesh.mission.errors import MissionError
-from uavmesh.mission.planner import RoundInput, RoundPlanner, WindSamples
+from uavmesh.mission.picture import WindSamples
+from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.mission.planworker import PlannerWorker
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.belief import BeliefMap

@@ -36,8 +36,8 @@ from uavmesh.errors import UavmeshError
 from uavmesh.ground.feed import RowCallback, Subscription
 from uavmesh.ground.schema import Row
 from uavmesh.mission.config import MissionConfig
-from uavmesh.mission.picture import GroundPicture
-from uavmesh.mission.planner import RoundInput, RoundPlanning, WindSamples
+from uavmesh.mission.picture import GroundPicture, WindSamples
+from uavmesh.mission.planner import RoundInput, RoundPlanning
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.msgs import ROLL_PLAN_TYPE
 from uavmesh.sim import Plan
@@ -311,8 +311,7 @@ class PlannerLoop:
         wind estimate to (in its worker process, off this interpreter)."""
         self._drain()
         self.picture.update(now)
-        return WindSamples(self.picture.wind_measurements(), self.config.wind_points,
-                           self.config.wind_noise)
+        return self.picture.wind_samples(self.config.wind_points, self.config.wind_noise)
 
     def _record(self, now: float) -> None:
         rmse = math.nan

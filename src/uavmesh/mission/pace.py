@@ -139,12 +139,11 @@ class Pacer:
                 return self.clock.rate
             self._last = wall
             lag = self.lag()
-            cut = self._next_rate(self.clock.rate, lag)
-            if cut < self.clock.rate:
+            rate = self._next_rate(self.clock.rate, lag)
+            if rate < self.clock.rate:
                 self._starting = False
                 self.slowed += 1
                 self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
-            rate = cut
             for ceiling in self.ceilings.values():
                 rate = min(rate, max(self.config.min_rate, ceiling(self.config.caught_up_s)))
             if rate != self.clock.rate:

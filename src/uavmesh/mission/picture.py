@@ -26,7 +26,7 @@ from uavmesh.mission.tracks import GeoFrame, UavTrack
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.presets import Preset
 
-__all__ = ["FIX_TYPE", "GAS_TYPE", "WIND_TYPE", "GroundPicture", "PictureCounters"]
+__all__ = ["FIX_TYPE", "GAS_TYPE", "WIND_TYPE", "GroundPicture", "PictureCounters", "WindSamples"]
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +62,25 @@ class _Uav:
     track: UavTrack = field(default_factory=UavTrack)
     pending: deque[_Sample] = field(default_factory=deque)
     last_wind_t: float = -math.inf
+
+
+@dataclass(frozen=True)
+class WindSamples:
+    """Located winds to fit the round's wind estimate to, where the planner runs (a worker
+    process fits them without holding the radio threads' interpreter)."""
+
+    measurements: FloatArray
+    """``(n, 4)`` rows ``(cx, cy, u, v)`` (:meth:`GroundPicture.wind_measurements`)."""
+    max_points: int
+    noise_std: float
+
+    def fit(self, shape: tuple[int, int]) -> FloatArray:
+        """The GP estimate ``(2, X, Y)`` (the same bits wherever BLAS runs on one thread, as
+        in the mission's process and its planner's worker)."""
+        from uavmesh.plan.wind_estimate import fit_wind
+
+        return fit_wind(self.measurements, shape, max_points=self.max_points,
+                        noise=max(self.noise_std**2, 1e-6))
 
 
 class GroundPicture:
@@ -206,20 +225,20 @@ class GroundPicture:
 
     def adopt_wind(self, estimate: FloatArray, points: int) -> None:
         """Take ``estimate``, fitted elsewhere to ``points`` located winds, as the wind
-        estimate (the planner fits it: :class:`~uavmesh.mission.planner.WindSamples`)."""
+        estimate (the planner fits it: :class:`WindSamples`)."""
         self.estimate = estimate
         self.estimate_points = points
 
     def refit_wind(self, max_points: int, noise_std: float) -> FloatArray:
         """Fit the wind estimate to the located winds (GP, ``max_points`` at most, measurement
         noise ``noise_std`` cells/s)."""
-        from uavmesh.plan.wind_estimate import fit_wind
-
-        meas = self.wind_measurements()
-        self.estimate = fit_wind(meas, self.preset.shape, max_points=max_points,
-                                 noise=max(noise_std**2, 1e-6))
-        self.estimate_points = int(meas.shape[0])
+        samples = self.wind_samples(max_points, noise_std)
+        self.adopt_wind(samples.fit(self.preset.shape), int(samples.measurements.shape[0]))
         return self.estimate
+
+    def wind_samples(self, max_points: int, noise_std: float) -> WindSamples:
+        """The located winds, to fit the wind estimate to here or where the planner runs."""
+        return WindSamples(self.wind_measurements(), max_points, noise_std)
 
     def entropy_removed(self) -> float:
         """Fraction of the prior's entropy gone from the belief now: the measurements' gains

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmesh.mission.config import ROUND_STEPS
+from uavmesh.mission.picture import WindSamples
 from uavmesh.mission.predict import Pose
 from uavmesh.plan.aircraft import Aircraft
 from uavmesh.plan.belief import BeliefMap
@@ -54,7 +55,7 @@ from uavmesh.plan.sim import ExplorationSim
 from uavmesh.plan.turntaking import TurnTakingPlanner
 from uavmesh.sim.failsafe import SafeLoiter
 
-__all__ = ["RoundInput", "RoundPlanner", "RoundPlanning", "WindSamples"]
+__all__ = ["RoundInput", "RoundPlanner", "RoundPlanning"]
 
 log = logging.getLogger(__name__)
 
@@ -73,26 +74,6 @@ class RoundInput:
     """Each aircraft's estimated pose at the start (None: not heard from yet)."""
     predicted: Sequence[Sequence[tuple[int, int]]] = field(default_factory=tuple)
     """Cells each aircraft flies before the start whose winds have not arrived yet."""
-
-
-@dataclass(frozen=True)
-class WindSamples:
-    """Located winds to fit the round's wind estimate to, where the planner runs (a worker
-    process fits them without holding the radio threads' interpreter)."""
-
-    measurements: FloatArray
-    """``(n, 4)`` rows ``(cx, cy, u, v)`` (:meth:`GroundPicture.wind_measurements`)."""
-    max_points: int
-    noise_std: float
-
-    def fit(self, shape: tuple[int, int]) -> FloatArray:
-        """The GP estimate ``(2, X, Y)``, as :meth:`GroundPicture.refit_wind` fits it (the
-        same bits where BLAS runs on one thread, as in the mission's process and its
-        planner's worker)."""
-        from uavmesh.plan.wind_estimate import fit_wind
-
-        return fit_wind(self.measurements, shape, max_points=self.max_points,
-                        noise=max(self.noise_std**2, 1e-6))
 
 
 class RoundPlanning(Protocol):

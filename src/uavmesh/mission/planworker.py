@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 from uavmesh.mission.config import ROUND_STEPS
 from uavmesh.mission.errors import MissionError
 from uavmesh.mission.lifetime import die_with_parent
-from uavmesh.mission.planner import RoundInput, RoundPlanner, WindSamples
+from uavmesh.mission.picture import WindSamples
+from uavmesh.mission.planner import RoundInput, RoundPlanner
 from uavmesh.plan.belief import BeliefMap
 from uavmesh.plan.presets import Preset
 from uavmesh.plan.wind_estimate import warm_up as warm_up_wind_fit
