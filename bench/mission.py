@@ -97,6 +97,7 @@ def fly(uavs: int, duration: float, speed: float, paced: bool, seed: int,
         "delay_p50_s": round(max(p50), 2) if p50 else None,
         "delay_p95_s": round(max(p95), 2) if p95 else None,
         "plans_sent": summary["plans"]["sent"], "plans_applied": summary["plans"]["applied"],
+        "plans_resent": summary["plans"]["resent"],
         "left_map": sum(1 for u in per_uav if u["left_map_at"] is not None),
         "information_gain": round(result.information_gain, 4),
         "load_avg": round(os.getloadavg()[0], 2),  # the machine's, as the mission ends

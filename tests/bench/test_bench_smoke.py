@@ -121,6 +121,6 @@ def test_mission_bench_flies_one_mission_and_reports_its_row() -> None:
     assert done.returncode == 0, done.stderr[-3000:]
     (row,) = json_lines(done.stdout)
     assert row["speed_achieved"] > 0 and row["plans_sent"] > 0 and row["left_map"] == 0, row
-    assert {"wall_s", "delay_p50_s", "delay_p95_s", "plans_applied", "load_avg",
+    assert {"wall_s", "delay_p50_s", "delay_p95_s", "plans_applied", "plans_resent", "load_avg",
             "cpu_steal_pct"} <= set(row)
     assert row["cpu_steal_pct"] is None or 0 <= row["cpu_steal_pct"] <= 100, row

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import struct
 import threading
 import time
@@ -16,7 +17,7 @@ from uavmesh.ground import LinkEvent, Row, Sample, StationError, link_stats, ope
 from uavmesh.ground.replay import replay_capture
 from uavmesh.ground.station import GroundStation
 from uavmesh.ground.store import Store
-from uavmesh.radio import LoopbackNetwork
+from uavmesh.radio import DeliveryStatus, LoopbackNetwork
 
 from .uavsim import SimUav
 
@@ -129,7 +130,7 @@ def test_restart_recovery_with_a_live_uav(network: LoopbackNetwork, store_url: s
 
 
 def test_downlink_plan_reaches_the_uav(network: LoopbackNetwork, store: Store,
-                                       typestore: Any) -> None:
+                                       typestore: Any, caplog: pytest.LogCaptureFixture) -> None:
     ground = network.join(name="ground")
     plan_type = typestore.types[PLAN]
     header = typestore.types["std_msgs/msg/Header"]
@@ -147,14 +148,29 @@ def test_downlink_plan_reaches_the_uav(network: LoopbackNetwork, store: Store,
                                            frame_id=""), round_id=round_id, dt=0.2,
                              roll=np.linspace(-0.5, 0.5, 10, dtype=np.float32))
 
-        held = station.send("uav1", "plan", PLAN, plan(1))
+        statuses: list[tuple[int, DeliveryStatus | None]] = []
+        held = station.send("uav1", "plan", PLAN, plan(1),
+                            on_status=lambda s: statuses.append((1, s)))
         wait_until(lambda: len(uav.received) == 1, pump=uav)
-        assert station.send("uav1", "plan", PLAN, plan(2)) is True
+        assert station.send("uav1", "plan", PLAN, plan(2),
+                            on_status=lambda s: statuses.append((2, s))) is True
         wait_until(lambda: len(uav.received) == 2, pump=uav)
+
+        def broken(status: DeliveryStatus | None) -> None:
+            raise RuntimeError("the sender's callback broke")
+
+        with caplog.at_level(logging.ERROR, logger="uavmesh.ground.station"):
+            station.send("uav1", "plan", PLAN, plan(3), on_status=broken)  # logged, no harm
+        assert "the transmit status callback" in caplog.text
+        network.set_reachable(int(ground.address), int(uav.transport.address), False)
+        station.send("uav1", "plan", PLAN, plan(4), on_status=lambda s: statuses.append((4, s)))
         with pytest.raises(StationError, match="carries"):
             station.send("uav1", "plan", PTH, None)
     assert held is False  # the spec had to be acknowledged first
-    first, second = uav.received
+    # each frame's transmit status reaches its sender, the held one's once it went out
+    assert statuses == [(1, DeliveryStatus.SUCCESS), (2, DeliveryStatus.SUCCESS),
+                        (4, DeliveryStatus.ROUTE_NOT_FOUND)]
+    first, second, _third = uav.received
     assert (first.topic, first.hostname, first.gps_time) == ("plan", "ground", 6001.5)
     msg = second.message()
     assert msg.round_id == 2 and msg.roll[9] == pytest.approx(0.5)

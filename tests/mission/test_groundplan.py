@@ -114,7 +114,8 @@ class FakeStation:
 
         return Subscription()
 
-    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool:
+    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any, *,
+             on_status: Any = None) -> bool:
         self.sent.append((uav_hostname, topic, type_name, msg))
         return True
 
@@ -144,7 +145,7 @@ def test_the_station_planner_plans_from_the_stations_rows() -> None:
     finally:
         planner.stop()
     assert station.closed == 2 and record.sent == ("uav1",)  # no fix from uav2: no plan
-    assert [s[:3] for s in station.sent] == [("uav1", PLAN_TOPIC, ROLL_PLAN_TYPE)] * 2
+    assert [s[:3] for s in station.sent] == [("uav1", PLAN_TOPIC, ROLL_PLAN_TYPE)]  # once
     msg = station.sent[0][3]
     assert msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec == pytest.approx(gps0 + 1.0)
     assert len(msg.roll) == 10 and all(abs(r) <= math.radians(40.0) + 1e-9 for r in msg.roll)

@@ -12,6 +12,7 @@ import pytest
 from uavmesh.clock import ManualClock
 from uavmesh.errors import UavmeshError
 from uavmesh.ground.schema import Row
+from uavmesh.ground.station import StatusCallback
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.loop import PLAN_TOPIC, LoopSettings, PlannerLoop
 from uavmesh.mission.picture import FIX_TYPE, WIND_TYPE, GroundPicture
@@ -21,6 +22,7 @@ from uavmesh.mission.world import build_world
 from uavmesh.msgs import ROLL_PLAN_TYPE, load_typestore
 from uavmesh.plan.presets import get_preset
 from uavmesh.plan.wind_estimate import wind_rmse
+from uavmesh.radio import DeliveryStatus
 from uavmesh.timescale import gps_to_unix
 from uavmesh.uav.config import DEFAULT_ORIGIN
 from uavmesh.world.sensors import GeoOrigin
@@ -30,13 +32,22 @@ FRAME = GeoFrame(GeoOrigin(*DEFAULT_ORIGIN))
 
 
 class Sender:
+    """Records what is sent; reports ``status`` to each sender at once (as a loopback
+    radio does)."""
+
     def __init__(self) -> None:
         self.sent: list[tuple[str, str, str, Any]] = []
+        self.status: DeliveryStatus | None = DeliveryStatus.SUCCESS
+        self.asked_status: list[bool] = []
 
-    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool:
+    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any, *,
+             on_status: StatusCallback | None = None) -> bool:
         if uav_hostname == "uav2":
             raise UavmeshError("uav2 has not registered")
         self.sent.append((uav_hostname, topic, type_name, msg))
+        self.asked_status.append(on_status is not None)
+        if on_status is not None:
+            on_status(self.status)
         return True
 
 
@@ -63,11 +74,12 @@ def feed_straight_flight(loop: PlannerLoop, until: float, uav: str = "uav1",
                         {"u": 0.2, "v": 0.0, "w": 0.0, "airspeed": 20.0}))
 
 
-def test_a_round_plans_from_the_rows_and_sends_each_plan_twice(tmp_path: Any) -> None:
+def test_a_round_plans_from_the_rows_and_sends_each_plan_once(tmp_path: Any) -> None:
     loop, sender, _clock = make_loop(tmp_path)
     feed_straight_flight(loop, 5.0)
     record = loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 3)
     assert record.sent == ("uav1",) and record.start == pytest.approx(6.0)
+    assert len(sender.sent) == 1 and loop.stats.plan_resends == 0  # delivered: no copy
     assert record.poses[1] is None and loop.stats.send_errors == 0  # no fix from uav2
     feed_straight_flight(loop, 8.0, "uav2", 35.0)
     loop.run_round(GPS0 + 7.0, GPS0 + 8.0, 4)
@@ -88,6 +100,42 @@ def test_a_round_plans_from_the_rows_and_sends_each_plan_twice(tmp_path: Any) ->
     assert loop.picture.winds and loop.history[-1].entropy_measured > 0
     assert math.isfinite(loop.history[-1].wind_rmse)
     assert loop.logs["uav1"].planned_roll(GPS0 + 6.1) is not None
+
+
+@pytest.mark.parametrize("copies", [1, 2, 3])
+def test_a_plan_reported_undelivered_is_sent_again_up_to_its_copies(tmp_path: Any,
+                                                                    copies: int) -> None:
+    loop, sender, _clock = make_loop(tmp_path, plan_copies=copies)
+    sender.status = DeliveryStatus.NETWORK_ACK_FAILURE
+    feed_straight_flight(loop, 5.0)
+    loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 0)
+    assert [s[0] for s in sender.sent] == ["uav1"] * copies
+    assert sender.asked_status == [True] * (copies - 1) + [False]  # the last copy is the last
+    assert loop.stats.plan_resends == copies - 1 and loop.stats.plans_sent["uav1"] == 1
+    assert len({id(s[3]) for s in sender.sent}) == 1  # the same plan each time
+
+
+@pytest.mark.parametrize("status", [None, DeliveryStatus.ROUTE_NOT_FOUND])
+def test_a_plan_is_sent_again_while_its_round_is_young(tmp_path: Any,
+                                                       status: DeliveryStatus | None) -> None:
+    loop, sender, clock = make_loop(tmp_path, plan_copies=2)
+    sender.status = status
+    feed_straight_flight(loop, 5.0)
+    clock.set(gps_to_unix(GPS0 + 6.0 + 0.49 * loop.config.round_s))  # the status comes late
+    loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 0)
+    assert len(sender.sent) == 2 and loop.stats.plan_resends == 1
+    clock.set(gps_to_unix(GPS0 + 8.0 + 0.51 * loop.config.round_s))  # too late to be worth it
+    loop.run_round(GPS0 + 7.0, GPS0 + 8.0, 1)
+    assert len(sender.sent) == 3 and loop.stats.plan_resends == 1
+
+
+def test_no_plan_is_sent_again_after_the_uplink_is_cut(tmp_path: Any) -> None:
+    loop, sender, clock = make_loop(tmp_path, plan_copies=3, cut_uplink_at_s=5.5)
+    sender.status = DeliveryStatus.NETWORK_ACK_FAILURE
+    feed_straight_flight(loop, 5.0)
+    clock.set(gps_to_unix(GPS0 + 5.6))  # the failure is reported after the cut
+    loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 0)
+    assert len(sender.sent) == 1 and loop.stats.plan_resends == 0
 
 
 def test_the_planner_fits_the_rounds_wind_estimate_as_the_picture_would(tmp_path: Any) -> None:

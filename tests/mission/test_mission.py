@@ -141,6 +141,8 @@ def test_the_report_and_the_files(default: tuple[Mission, MissionResult]) -> Non
     assert set(summary["pace_causes"]) <= {"late rounds", "planning time", "ground queueing",
                                            "on-board backlog"}
     assert summary["plans"]["sent"] >= summary["plans"]["applied"] > 0
+    resent = summary["plans"]["resent"]
+    assert resent == result.plan_resends and f"{resent} plans were sent again" in report
     assert set(summary["per_uav"]) == set(UAVS)
     for key in ("wall_s", "wind_rmse", "entropy_measured"):
         assert math.isfinite(summary[key])

@@ -120,6 +120,8 @@ class PlanConfig(_Section):
     """The on-board loiter's roll (what the aircraft fly between plans)."""
     uplink_lead_s: float = Field(default=0.6, ge=0.0, le=30.0)
     plan_copies: int = Field(default=2, ge=1, le=5)
+    """Each plan is sent at most this many times: again while the radio reports it
+    undelivered (see ``MissionConfig.plan_copies``)."""
     wind_noise: float = Field(default=0.02, ge=0.0)
     wind_points: int = Field(default=150, ge=10)
     process: bool = True

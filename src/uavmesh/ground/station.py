@@ -47,6 +47,9 @@ from uavmesh.radio import DeliveryError, DeliveryStatus, Transport
 
 log = logging.getLogger(__name__)
 
+StatusCallback = Callable[[DeliveryStatus | None], None]
+"""Told a downlink frame's transmit status (None: the radio gave none)."""
+
 QUEUE_SIZE = 100_000
 IDLE_WAIT_S = 0.25
 SNAPSHOT_INTERVAL_S = 0.2
@@ -135,7 +138,7 @@ class GroundStation:
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
         self._lock = threading.RLock()  # endpoint + writer: ingest thread vs send()
         self._layouts: dict[str, Layout] = {}
-        self._held: dict[tuple[int, int], tuple[float, bytes]] = {}
+        self._held: dict[tuple[int, int], tuple[float, bytes, StatusCallback | None]] = {}
         self._thread: threading.Thread | None = None
         self.overflowed = 0
         self.send_failures = 0
@@ -236,29 +239,37 @@ class GroundStation:
             for reply in result.replies:
                 self._transmit(source, reply)
 
-    def _transmit(self, dest: int, frame: bytes) -> None:
+    def _transmit(self, dest: int, frame: bytes, on_status: StatusCallback | None = None) -> None:
         try:
             future = self.transport.send_async(dest, frame)
         except DeliveryError as exc:
             self.send_failures += 1
             log.warning("cannot send %d bytes to %s: %s", len(frame), format_address(dest), exc)
+            if on_status is not None:
+                on_status(exc.status)
             return
-        future.add_done_callback(lambda f: self._sent(dest, f))
+        future.add_done_callback(lambda f: self._sent(dest, f, on_status))
 
-    def _sent(self, dest: int, future: Future[DeliveryStatus]) -> None:
+    def _sent(self, dest: int, future: Future[DeliveryStatus],
+              on_status: StatusCallback | None) -> None:
         try:
-            status = future.result()
+            status: DeliveryStatus | None = future.result()
         except Exception as exc:
-            status = None
+            status = exc.status if isinstance(exc, DeliveryError) else None
             log.debug("send to %s failed: %s", format_address(dest), exc)
         if status is not DeliveryStatus.SUCCESS:
             self.send_failures += 1
             if status is not None:
                 log.debug("send to %s: %s", format_address(dest), status.name)
+        if on_status is not None:
+            try:
+                on_status(status)
+            except Exception:  # the sender's callback must not kill the radio's thread
+                log.exception("the transmit status callback for %s failed", format_address(dest))
 
     # ------------------------------------------------------------------ downlink
     def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any, *,
-             gps_time: float | None = None) -> bool:
+             gps_time: float | None = None, on_status: StatusCallback | None = None) -> bool:
         """Send ``msg`` (a ``type_name`` message) on ``topic`` to the UAV ``uav_hostname``.
 
         Returns True when the data frame went out now, False when it is held until the
@@ -266,6 +277,10 @@ class GroundStation:
         The frame's GPS time is ``gps_time``, else the message's ``header.stamp`` when its
         type has a header, else now. Raises :class:`StationError` for a UAV the station has
         not heard from, or a topic already used with another type.
+
+        ``on_status`` is called once with the radio's transmit status of the frame (None
+        when the radio gave none), on the radio's thread; never for a held message that a
+        newer one replaced before it was sent.
         """
         with self._lock:
             address = self.session.address_of(uav_hostname)
@@ -277,10 +292,10 @@ class GroundStation:
             t = gps_time if gps_time is not None else self._stamp(layout, msg)
             frame = sender.data(code, t, payload)
             if frame is None:
-                self._held[(address, code)] = (t, payload)
+                self._held[(address, code)] = (t, payload, on_status)
                 log.debug("%s/%s: held until the UAV acknowledges the spec", uav_hostname, topic)
             else:
-                self._transmit(address, frame)
+                self._transmit(address, frame, on_status)
             self._send_due()
         return frame is not None
 
@@ -319,13 +334,13 @@ class GroundStation:
             self._transmit(dest, frame)
         if not self._held:
             return
-        for (address, code), (t, payload) in list(self._held.items()):
+        for (address, code), (t, payload, on_status) in list(self._held.items()):
             sender = self.endpoint.sender(address)
             if sender is not None and sender.acked(code):
                 data = sender.data(code, t, payload)
                 del self._held[(address, code)]
                 if data is not None:
-                    self._transmit(address, data)
+                    self._transmit(address, data, on_status)
 
     # ------------------------------------------------------------------ live rows, status
     def subscribe(self, callback: RowCallback, *, uav: str | None = None,

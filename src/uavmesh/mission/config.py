@@ -86,8 +86,10 @@ class MissionConfig:
     uplink_lead_s: float = 0.6
     """Simulated seconds a plan is sent before it starts (besides the planning time)."""
     plan_copies: int = 2
-    """Each plan is sent this many times (a lost plan misleads the ground's pose estimate of
-    that aircraft until its next fixes; DigiMesh's own retries still lose 1-4 % at 2 km)."""
+    """Each plan is sent at most this many times: once, and again while the radio reports it
+    undelivered and half its round is still ahead (a lost plan misleads the ground's pose
+    estimate of that aircraft until its next fixes; DigiMesh's own retries still lose 1-4 %
+    at 2 km)."""
     cut_uplink_at_s: float | None = None
     """Mission time after which the planner sends no more plans (a lost uplink)."""
     loiter_roll_deg: float = 30.0

@@ -198,6 +198,7 @@ class StationPlanner:
             "rounds": stats.rounds if stats else 0,
             "late_rounds": stats.late_rounds if stats else 0,
             "send_errors": stats.send_errors if stats else 0,
+            "plan_resends": stats.plan_resends if stats else 0,
             "plans_sent": dict(stats.plans_sent) if stats else {},
             "geofence_cuts": dict(zip(self.setup.hostnames, self.planner.geofence_cuts,
                                       strict=True)),

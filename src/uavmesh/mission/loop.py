@@ -26,7 +26,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,10 +40,14 @@ from uavmesh.mission.picture import GroundPicture, WindSamples
 from uavmesh.mission.planner import RoundInput, RoundPlanning
 from uavmesh.mission.predict import CommandLog, Pose, estimate_pose, extrapolate
 from uavmesh.msgs import ROLL_PLAN_TYPE
+from uavmesh.radio.transport import DeliveryStatus
 from uavmesh.sim import Plan
 from uavmesh.sim.failsafe import SafeLoiter
 from uavmesh.timescale import gps_to_unix, unix_to_gps
 from uavmesh.uav.messages import stamped
+
+if TYPE_CHECKING:
+    from uavmesh.ground.station import StatusCallback
 
 __all__ = ["PLAN_TOPIC", "HistoryPoint", "LoopSettings", "PlannerLoop", "RoundRecord", "Sender",
            "Uplink"]
@@ -56,6 +60,10 @@ FIRST_PLAN_S = 1.0
 """Simulated seconds after the mission start at which the first round is due."""
 MAX_LATENCY_S = 4.0
 PLAN_TIME_PRIOR_S = 0.05
+RESEND_WITHIN_ROUND = 0.5
+"""A plan the radio reports undelivered is sent again until this share of its round has
+passed: arriving then, it still steers most of the round; later, the next round's plan is
+about to go out."""
 """Wall seconds a round is assumed to take before one has been timed."""
 PLAN_HEADROOM = 1.5
 """A round's planning should fit its round this many times over (its time varies round to
@@ -65,7 +73,8 @@ round): beyond that the pacer slows the clock (:meth:`PlannerLoop.overrun`)."""
 class Sender(Protocol):
     """What the loop sends through (:class:`~uavmesh.ground.GroundStation`)."""
 
-    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any) -> bool: ...
+    def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any, *,
+             on_status: StatusCallback | None = None) -> bool: ...
 
 
 class Uplink(Sender, Protocol):
@@ -134,6 +143,8 @@ class LoopStats:
     late_rounds: int = 0
     plans_sent: dict[str, int] = field(default_factory=dict)
     send_errors: int = 0
+    plan_resends: int = 0
+    """Plans sent again after the radio reported them undelivered."""
     last_round: dict[str, int] = field(default_factory=dict)
 
 
@@ -165,6 +176,7 @@ class PlannerLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
+        self._resend_lock = threading.Lock()  # resends run on the radio's thread
         self.error: BaseException | None = None
 
     # -- time ------------------------------------------------------------------------------------
@@ -360,8 +372,7 @@ class PlannerLoop:
             msg = stamped(self.typestore, ROLL_PLAN_TYPE, start, round_id=round_id,
                           dt=self.dt, roll=list(plan))
             try:
-                for _ in range(self.config.plan_copies):
-                    self.sender.send(hostname, PLAN_TOPIC, ROLL_PLAN_TYPE, msg)
+                self._uplink(hostname, msg, start, self.config.plan_copies - 1)
             except UavmeshError as exc:
                 self.stats.send_errors += 1
                 log.debug("round %d: no plan for %s: %s", round_id, hostname, exc)
@@ -371,6 +382,29 @@ class PlannerLoop:
             self.stats.last_round[hostname] = round_id
             sent.append(hostname)
         return tuple(sent)
+
+    def _uplink(self, hostname: str, msg: Any, start: float, resends: int) -> None:
+        """Send a plan; while ``resends`` are left, again each time the radio reports it
+        undelivered and it is still worth flying (a plan is sent once, not as copies in a
+        row: copies double the ground radio's queue, behind which the aircraft's network ACKs
+        and the other aircraft's plans wait)."""
+        def again(status: DeliveryStatus | None) -> None:
+            if status is DeliveryStatus.SUCCESS or not self._worth_resending(start):
+                return
+            with self._resend_lock:
+                self.stats.plan_resends += 1
+            try:
+                self._uplink(hostname, msg, start, resends - 1)
+            except UavmeshError as exc:
+                log.debug("no resend of the plan for %s: %s", hostname, exc)
+
+        self.sender.send(hostname, PLAN_TOPIC, ROLL_PLAN_TYPE, msg,
+                         on_status=again if resends > 0 else None)
+
+    def _worth_resending(self, start: float) -> bool:
+        now = self.gps_now()
+        return (not self._stop.is_set() and self._uplink_on(now)
+                and now < start + RESEND_WITHIN_ROUND * self.config.round_s)
 
     # -- the end ---------------------------------------------------------------------------------
 

@@ -329,7 +329,9 @@ def write_report(result: MissionResult, data: ReportData, store: Any) -> dict[st
     text += _figure("Plume estimate from the gas samples", files["plume"], out)
     text += _figure("Delay map", files["delay_map"], out)
     text += ["## Link (uplink rows, thesis Table 2.3)", "", *link_table(data.link), ""]
-    text += ["## Plans (downlink)", "", *plans_table(result), ""]
+    text += ["## Plans (downlink)", "", *plans_table(result), "",
+             f"Each plan was sent once, and again while the radio reported it undelivered:"
+             f" {result.plan_resends} plans were sent again.", ""]
     text += ["## Files", "", f"- database: `{result.config.db}`",
              f"- flight logs: `{result.config.flights_dir}/<uav>/*.mcap`",
              "- node configurations: `config/<uav>.toml`, `config/ground.toml`",

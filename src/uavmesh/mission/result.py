@@ -97,6 +97,8 @@ class MissionResult:
     """Wall seconds a planning round took (refresh, plan, send): median and maximum."""
     fleet_error: str | None = None
     """Why the fleet ended the mission early (a child process of ``--processes`` exited)."""
+    plan_resends: int = 0
+    """Plans sent again after the radio reported them undelivered."""
 
     def uav(self, name: str) -> UavSummary:
         return next(u for u in self.uavs if u.uav == name)
@@ -118,7 +120,8 @@ class MissionResult:
             "rounds": self.rounds, "late_rounds": self.late_rounds,
             "round_wall_s": None if self.round_wall_s is None else
             {"median": self.round_wall_s[0], "max": self.round_wall_s[1]},
-            "plans": {"sent": sent, "applied": sum(received) if received else None},
+            "plans": {"sent": sent, "applied": sum(received) if received else None,
+                      "resent": self.plan_resends},
             "plume": self.plume, "counters": self.counters,
             "per_uav": {u.uav: {k: _finite(v) for k, v in asdict(u).items() if k != "uav"}
                         for u in self.uavs},

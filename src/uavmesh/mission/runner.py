@@ -314,7 +314,7 @@ class Mission:
             planner_error=None if live.loop.error is None else str(live.loop.error),
             speed_achieved=live.pacer.achieved(), pace_slowdowns=live.pacer.slowed,
             pace_causes=dict(live.pacer.slowed_by),
-            fleet_error=self._fleet_error,
+            fleet_error=self._fleet_error, plan_resends=live.loop.stats.plan_resends,
         )
         result.warnings = keep_up_warnings(result.uavs, self.config.speed)
         for warning in result.warnings:
