@@ -141,3 +141,17 @@ def test_the_slow_start_grows_fast_until_the_first_slow_down_then_gently() -> No
     assert rates[:4] == pytest.approx([1.5, 2.25, 3.375, 5.0625])
     assert rates[4] == pytest.approx(5.0625 * 0.6)
     assert rates[5:] == pytest.approx([rates[4] * 1.15**k for k in (1, 2, 3)])
+
+
+def test_growth_is_gentle_near_the_rate_that_fell_behind_and_fast_away_from_it() -> None:
+    clock = FakeClock(1.0)
+    config = PaceConfig(max_rate=100.0, min_rate=0.5, period_wall_s=0.0, initial_rate=1.0)
+    p = Pacer(clock, config, iter([0.0, 5.0] + [0.0] * 12).__next__)
+    rates = [p.update() for _ in range(14)]
+    assert rates[:2] == pytest.approx([1.5, 0.9])  # a start-up that fell behind at x1.5
+    gentle = [r for r in rates[2:] if r < 1.5 * 1.5]
+    assert gentle == pytest.approx([0.9 * 1.15**k for k in range(1, len(gentle) + 1)])
+    fast = rates[2 + len(gentle):]
+    assert fast[0] == pytest.approx(gentle[-1] * 1.15)  # the step that leaves the band
+    assert fast[1:] == pytest.approx([fast[0] * 1.5**k for k in range(1, len(fast))])
+    assert fast[-1] > 15.0  # x1.5 a look again, well past the start-up's trouble

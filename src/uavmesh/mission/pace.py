@@ -5,8 +5,10 @@ carries the emulated mesh, every aircraft, the station and the planner: on a loa
 the pipeline falls behind, samples queue on board and their simulated delays describe the
 host rather than the radio. The :class:`Pacer` measures the lag in simulated seconds (the
 oldest sample waiting on board, the planner's late rounds) and lowers the clock's rate while
-the system is behind, raising it again, up to ``speed``, once it has caught up (AIMD, as
-congestion control does: cut hard, grow gently).
+the system is behind, raising it again, up to ``speed``, once it has caught up (as congestion
+control does: cut hard; grow gently near the rate that last fell behind, fast away from it,
+as TCP's slow start does before the first loss and CUBIC does far from the last one -- a
+start-up that fell behind at x0.9 says nothing about x5 once it is over).
 
 Where a part of the pipeline can say outright how fast it can go -- the planner knows how
 long its rounds take, so the highest rate at which one still fits its round -- that rate is a
@@ -48,8 +50,9 @@ class PaceConfig:
     slow_factor: float = 0.6
     speed_up_factor: float = 1.15
     start_factor: float = 1.5
-    """The growth per look until the first slow-down (a slow start, as TCP's: from
-    ``initial_rate`` up to what the machine carries in a few looks, then gently)."""
+    """The growth per look away from the rate that last fell behind (before any slow-down: a
+    slow start, as TCP's, from ``initial_rate`` up to what the machine carries in a few
+    looks); ``speed_up_factor`` near it, from ``slow_factor`` to ``start_factor`` times it."""
     period_wall_s: float = 0.25
     """Wall seconds between two looks at the lag."""
     initial_rate: float | None = None
@@ -121,8 +124,8 @@ class Pacer:
     _wall0: float = 0.0
     _sim0: float | None = None
     _last: float = float("-inf")
-    _starting: bool = True
-    """Still in the slow start: no slow-down yet."""
+    _peak: float | None = None
+    """The rate at the last slow-down (None before the first)."""
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
@@ -141,7 +144,7 @@ class Pacer:
             lag = self.lag()
             rate = self._next_rate(self.clock.rate, lag)
             if rate < self.clock.rate:
-                self._starting = False
+                self._peak = self.clock.rate
                 self.slowed += 1
                 self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
             for ceiling in self.ceilings.values():
@@ -157,9 +160,14 @@ class Pacer:
         if lag > c.behind_s:
             return max(c.min_rate, rate * c.slow_factor)
         if lag < c.caught_up_s:
-            grow = c.start_factor if self._starting else c.speed_up_factor
-            return min(c.max_rate, rate * grow)
+            return min(c.max_rate, rate * self._growth(rate))
         return rate
+
+    def _growth(self, rate: float) -> float:
+        """Gentle near the rate that last fell behind, fast away from it."""
+        c, peak = self.config, self._peak
+        near = peak is not None and c.slow_factor * peak <= rate < c.start_factor * peak
+        return c.speed_up_factor if near else c.start_factor
 
     def achieved(self) -> float | None:
         """Simulated seconds per wall second since the first update; None before."""
