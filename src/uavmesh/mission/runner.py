@@ -170,7 +170,9 @@ class Mission:
         from uavmesh.radio import open_transport
 
         fleet.open_radios()
-        clock = PublishedClock(self.config.speed)  # restarted when the mission starts
+        # restarted when the mission starts, at the pace's first rate: at --speed (x100 for
+        # max) the start-up flew the first seconds of the mission before the pacer set it
+        clock = PublishedClock(self._pace_config().start_rate)
         try:
             ground_radio = open_transport(fleet.ground.url + f"?baud={BAUD}", clock=clock)
         except Exception as exc:
