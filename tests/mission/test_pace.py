@@ -24,10 +24,16 @@ class FakeClock:
 
 
 def pacer(lags: list[float], max_rate: float = 10.0) -> tuple[Pacer, FakeClock]:
+    """A pacer whose looks are a simulated second apart (past each slow-down's recovery)."""
     clock = FakeClock(max_rate)
     it = iter(lags)
     config = PaceConfig(max_rate=max_rate, min_rate=0.5, period_wall_s=0.0)
-    return Pacer(clock, config, lambda: next(it)), clock
+
+    def lag() -> float:
+        clock.t += config.recovery_s
+        return next(it)
+
+    return Pacer(clock, config, lag), clock
 
 
 def test_a_lag_cuts_the_rate_and_a_caught_up_pipeline_grows_it_back_to_the_cap() -> None:
@@ -63,7 +69,8 @@ def test_achieved_speed_is_simulated_over_wall_time() -> None:
 
 
 @pytest.mark.parametrize("bad", [
-    {"max_rate": 1.0, "min_rate": 2.0}, {"max_rate": 1.0, "behind_s": 0.1, "caught_up_s": 0.2},
+    {"max_rate": 1.0, "recovery_s": -1.0}, {"max_rate": 1.0, "min_rate": 2.0},
+    {"max_rate": 1.0, "behind_s": 0.1, "caught_up_s": 0.2},
     {"max_rate": 1.0, "slow_factor": 1.5}, {"max_rate": 0.0},
 ])
 def test_bad_pace_settings_are_refused(bad: dict[str, float]) -> None:
@@ -94,7 +101,7 @@ def test_each_slow_down_is_put_down_to_the_signal_that_lagged_most() -> None:
     signals = LagSignals({"ground queueing": lambda: next(queueing),
                           "on-board backlog": lambda: next(backlog)})
     clock = FakeClock(10.0)
-    p = Pacer(clock, PaceConfig(max_rate=10.0, period_wall_s=0.0), signals)
+    p = Pacer(clock, PaceConfig(max_rate=10.0, period_wall_s=0.0, recovery_s=0.0), signals)
     rates = [p.update() for _ in range(4)]
     assert rates[:2] == pytest.approx([6.0, 3.6])  # the larger signal decides each look
     assert rates[2] > rates[1] and rates[3] < rates[2]
@@ -155,3 +162,20 @@ def test_growth_is_gentle_near_the_rate_that_fell_behind_and_fast_away_from_it()
     assert fast[0] == pytest.approx(gentle[-1] * 1.15)  # the step that leaves the band
     assert fast[1:] == pytest.approx([fast[0] * 1.5**k for k in range(1, len(fast))])
     assert fast[-1] > 15.0  # x1.5 a look again, well past the start-up's trouble
+
+
+def test_a_lag_cuts_once_then_holds_the_rate_while_its_backlog_drains() -> None:
+    clock = FakeClock(8.0)
+    config = PaceConfig(max_rate=10.0, min_rate=0.5, period_wall_s=0.0, initial_rate=8.0)
+    lags = iter([2.0, 1.5, 1.2, 0.9, 0.8, 0.0])
+
+    def lag() -> float:
+        clock.t += 0.3  # simulated seconds between looks
+        return next(lags)
+
+    p = Pacer(clock, config, lag)
+    rates = [p.update() for _ in range(6)]
+    # one cut; the same backlog, still draining in the next simulated second, holds the rate;
+    # a lag still there a second after the cut cuts again
+    assert rates[:5] == pytest.approx([4.8, 4.8, 4.8, 4.8, 4.8 * 0.6]) and p.slowed == 2
+    assert rates[5] > rates[4]

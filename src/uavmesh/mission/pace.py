@@ -55,6 +55,11 @@ class PaceConfig:
     looks); ``speed_up_factor`` near it, from ``slow_factor`` to ``start_factor`` times it."""
     period_wall_s: float = 0.25
     """Wall seconds between two looks at the lag."""
+    recovery_s: float = 1.0
+    """Simulated seconds after a slow-down in which a lag holds the rate instead of cutting it
+    again: a backlog drains in simulated time whatever the rate, so at a low rate the same
+    lag was seen look after look and cut the clock to its floor (one cut per lag, as TCP
+    cuts once per window, not once per lost packet)."""
     initial_rate: float | None = None
     """The rate to start at (a slow start, growing to ``max_rate`` if the machine keeps up);
     None: ``max_rate``."""
@@ -65,6 +70,8 @@ class PaceConfig:
                              f"{self.max_rate}")
         if not 0 <= self.caught_up_s < self.behind_s:
             raise ValueError("pace needs 0 <= caught_up_s < behind_s")
+        if self.recovery_s < 0:
+            raise ValueError("pace needs recovery_s >= 0")
         if not (0 < self.slow_factor < 1 < self.speed_up_factor <= self.start_factor):
             raise ValueError("pace needs slow_factor in (0, 1) and 1 < speed_up_factor <= "
                              "start_factor")
@@ -126,6 +133,8 @@ class Pacer:
     _last: float = float("-inf")
     _peak: float | None = None
     """The rate at the last slow-down (None before the first)."""
+    _cut_at: float = float("-inf")
+    """Simulated time of the last slow-down."""
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
@@ -142,9 +151,11 @@ class Pacer:
                 return self.clock.rate
             self._last = wall
             lag = self.lag()
-            rate = self._next_rate(self.clock.rate, lag)
+            sim = self.clock.now()
+            rate = self._next_rate(self.clock.rate, lag, recovering=sim - self._cut_at
+                                   < self.config.recovery_s)
             if rate < self.clock.rate:
-                self._peak = self.clock.rate
+                self._peak, self._cut_at = self.clock.rate, sim
                 self.slowed += 1
                 self.slowed_by[getattr(self.lag, "worst", None) or "lag"] += 1
             for ceiling in self.ceilings.values():
@@ -155,10 +166,10 @@ class Pacer:
                                            rate, lag))
             return rate
 
-    def _next_rate(self, rate: float, lag: float) -> float:
+    def _next_rate(self, rate: float, lag: float, *, recovering: bool = False) -> float:
         c = self.config
         if lag > c.behind_s:
-            return max(c.min_rate, rate * c.slow_factor)
+            return rate if recovering else max(c.min_rate, rate * c.slow_factor)
         if lag < c.caught_up_s:
             return min(c.max_rate, rate * self._growth(rate))
         return rate
