@@ -110,7 +110,7 @@ def test_a_plan_reported_undelivered_is_sent_again_up_to_its_copies(tmp_path: An
     feed_straight_flight(loop, 5.0)
     loop.run_round(GPS0 + 5.0, GPS0 + 6.0, 0)
     assert [s[0] for s in sender.sent] == ["uav1"] * copies
-    assert sender.asked_status == [True] * (copies - 1) + [False]  # the last copy is the last
+    assert sender.asked_status == [True] * (copies - 1) + [False]  # no resend after the last
     assert loop.stats.plan_resends == copies - 1 and loop.stats.plans_sent["uav1"] == 1
     assert len({id(s[3]) for s in sender.sent}) == 1  # the same plan each time
 

@@ -60,11 +60,11 @@ FIRST_PLAN_S = 1.0
 """Simulated seconds after the mission start at which the first round is due."""
 MAX_LATENCY_S = 4.0
 PLAN_TIME_PRIOR_S = 0.05
+"""Wall seconds a round is assumed to take before one has been timed."""
 RESEND_WITHIN_ROUND = 0.5
 """A plan the radio reports undelivered is sent again until this share of its round has
 passed: arriving then, it still steers most of the round; later, the next round's plan is
 about to go out."""
-"""Wall seconds a round is assumed to take before one has been timed."""
 PLAN_HEADROOM = 1.5
 """A round's planning should fit its round this many times over (its time varies round to
 round): beyond that the pacer slows the clock (:meth:`PlannerLoop.overrun`)."""

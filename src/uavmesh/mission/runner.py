@@ -171,7 +171,7 @@ class Mission:
 
         fleet.open_radios()
         # restarted when the mission starts, at the pace's first rate: at --speed (x100 for
-        # max) the start-up flew the first seconds of the mission before the pacer set it
+        # max), building the nodes let the mission's first seconds pass before the pacer ran
         clock = PublishedClock(self._pace_config().start_rate)
         try:
             ground_radio = open_transport(fleet.ground.url + f"?baud={BAUD}", clock=clock)
