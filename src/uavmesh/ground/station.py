@@ -245,8 +245,7 @@ class GroundStation:
         except DeliveryError as exc:
             self.send_failures += 1
             log.warning("cannot send %d bytes to %s: %s", len(frame), format_address(dest), exc)
-            if on_status is not None:
-                on_status(exc.status)
+            self._tell(on_status, exc.status, dest)
             return
         future.add_done_callback(lambda f: self._sent(dest, f, on_status))
 
@@ -261,11 +260,18 @@ class GroundStation:
             self.send_failures += 1
             if status is not None:
                 log.debug("send to %s: %s", format_address(dest), status.name)
-        if on_status is not None:
-            try:
-                on_status(status)
-            except Exception:  # the sender's callback must not kill the radio's thread
-                log.exception("the transmit status callback for %s failed", format_address(dest))
+        self._tell(on_status, status, dest)
+
+    @staticmethod
+    def _tell(on_status: StatusCallback | None, status: DeliveryStatus | None, dest: int) -> None:
+        """Give the sender its frame's status; its callback's failure is logged, not raised
+        (it runs on the radio's thread, or inside another sender's ``send``)."""
+        if on_status is None:
+            return
+        try:
+            on_status(status)
+        except Exception:
+            log.exception("the transmit status callback for %s failed", format_address(dest))
 
     # ------------------------------------------------------------------ downlink
     def send(self, uav_hostname: str, topic: str, type_name: str, msg: Any, *,
