@@ -44,6 +44,7 @@ from uavmesh.link.packing import Packer
 from uavmesh.mission.config import MissionConfig
 from uavmesh.mission.fleet import GROUND
 from uavmesh.mission.runner import Mission
+from uavmesh.radio.emulator.airtime import AirSchedule
 from uavmesh.radio.emulator.delivery import RadioSimulation
 from uavmesh.radio.emulator.mesh import MeshEmulator
 from uavmesh.radio.xbee import XBeeTransport
@@ -61,7 +62,8 @@ send_busy: dict[str, float] = defaultdict(float)
 awaiting_status: dict[tuple[str, int], bytes] = {}  # (module, frame id) -> payload
 emu_status: dict[bytes, float] = {}  # wall the emulator wrote the transmit status
 ack_queue: list[float] = []  # modelled s a network ACK waited for the ground's radio
-ground_busy = [0.0]  # modelled s the ground's radio spent on unicasts and ACKs
+ground_busy = [0.0]  # modelled s the ground's radio held the air (all it sent)
+ground_air: list[AirSchedule | None] = [None]
 
 
 def install_probes() -> None:
@@ -70,6 +72,9 @@ def install_probes() -> None:
     on_packet = XBeeTransport._on_packet
     traverse = RadioSimulation.traverse
     status = RadioSimulation._status
+    book = AirSchedule.book
+    watching: list[AirSchedule | None] = [None]
+    first_start: list[float] = []
 
     def probe_status(self: RadioSimulation, node: Any, frame_id: int, *args: Any) -> None:
         payload = awaiting_status.pop((node.name, frame_id), None)
@@ -95,10 +100,22 @@ def install_probes() -> None:
 
     def probe_transmit(self: RadioSimulation, src: Any, frame_id: int, dest: Any,
                        payload: bytes, *args: Any) -> None:
-        queued = max(0.0, src.busy_until - args[-2] - self.config.processing_s)
-        emu_in.setdefault(bytes(payload), (time.monotonic(), args[-2], queued))
-        awaiting_status[(src.name, frame_id)] = bytes(payload)
+        read = time.monotonic()
+        first_start.clear()
+        watching[0] = src.air
         transmit(self, src, frame_id, dest, payload, *args)
+        watching[0] = None
+        ready = args[-2] + self.config.processing_s
+        queued = max(0.0, first_start[0] - ready) if first_start else 0.0
+        emu_in.setdefault(bytes(payload), (read, args[-2], queued))
+        awaiting_status[(src.name, frame_id)] = bytes(payload)
+
+    def probe_book(self: AirSchedule, start: float, end: float, *, host: bool = False) -> None:
+        if host and self is watching[0] and not first_start:
+            first_start.append(start)  # the payload's first hop: how long it queued
+        if self is ground_air[0]:
+            ground_busy[0] += end - start
+        book(self, start, end, host=host)
 
     def probe_at(self: MeshEmulator, model_time: float, fn: Any, *args: Any) -> None:
         if getattr(fn, "__func__", None) is probe_deliver:
@@ -113,13 +130,12 @@ def install_probes() -> None:
 
     def probe_traverse(self: RadioSimulation, route: list[Any], nbytes: int, t: float,
                        *args: Any, **kwargs: Any) -> tuple[bool, float, int, float]:
-        start = max(t, route[0].busy_until)
-        result = traverse(self, route, nbytes, t, *args, **kwargs)
-        if route[0].name == GROUND:
-            if not kwargs.get("slow_fade", True):  # a network ACK of an uplink
-                ack_queue.append(start - t)
-            ground_busy[0] += route[0].busy_until - start
-        return result
+        first = route[0]
+        if first.name == GROUND:
+            ground_air[0] = first.air
+            if kwargs.get("reply", False):  # a network ACK of an uplink
+                ack_queue.append(first.air.reply_at(t) - t)
+        return traverse(self, route, nbytes, t, *args, **kwargs)
 
     def probe_on_packet(self: XBeeTransport, packet: Any) -> None:
         data = getattr(packet, "rf_data", None)
@@ -128,6 +144,7 @@ def install_probes() -> None:
         on_packet(self, packet)
 
     RadioSimulation._status = probe_status  # type: ignore[method-assign]
+    AirSchedule.book = probe_book  # type: ignore[method-assign]
     RadioSimulation.traverse = probe_traverse  # type: ignore[method-assign]
     Packer._close = probe_close  # type: ignore[method-assign]
     Transmitter._send_batch = probe_send_batch  # type: ignore[method-assign]

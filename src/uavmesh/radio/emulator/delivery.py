@@ -115,45 +115,40 @@ class RadioSimulation:
         rng: random.Random,
         mac_retries: int,
         *,
-        slow_fade: bool = True,
+        reply: bool = False,
     ) -> tuple[bool, float, int, float]:
         """Send one packet hop by hop along ``route`` starting at modelled time ``t``.
 
-        ``slow_fade=False`` for a reply that follows a packet which just crossed the same
-        hops (network ACK, remote AT response): the shadowing that let the packet through
-        still holds, so only fast fading (per-attempt errors) can stop the reply.
+        ``reply=True`` for a reply that follows a packet which just crossed the same hops
+        (network ACK, remote AT response): the shadowing that let the packet through still
+        holds, so only fast fading (per-attempt errors) can stop the reply; and each hop's
+        firmware sends it after the packet on air, ahead of its queued packets, so no full
+        queue drops it (:mod:`.airtime`). A packet takes the first free stretch of air long
+        enough for its MAC attempts (at the first hop, after the host's earlier packets).
 
         Returns (delivered, time it arrived or was given up, MAC retries on the first hop,
         distance of the last hop crossed).
         """
         link = self.config.link
         air = link.airtime(nbytes)
-        ack = link.mac_ack_time()
         first_retries = 0
         last_d = 0.0
         for index, (a, b) in enumerate(itertools.pairwise(route)):
             d = distance(a.position, b.position)
             counters = self._link(a, b)
             reachable = a.powered and b.powered and link.in_range(d)
-            faded = not reachable or (slow_fade and rng.random() < link.fade_probability(d))
+            faded = not reachable or (not reply and rng.random() < link.fade_probability(d))
             error = link.attempt_error(d) if reachable else 1.0
-            if index and a.busy_until - t > self.config.tx_queue_s:
+            if index and not reply and self._queue_full(a, t):
                 a.counters.queue_drops += 1  # a relay with a full queue drops the packet
                 return False, t, first_retries, last_d
-            tt = max(t, a.busy_until)
-            success = False
-            attempts = 0
-            for attempt in range(mac_retries + 1):
-                if attempt:
-                    tt += rng.random() * link.retry_backoff_s
-                tt += air
-                attempts += 1
-                if not faded and rng.random() >= error:
-                    tt += ack
-                    success = True
-                    break
-                tt += link.mac_ack_timeout_s
-            a.busy_until = tt
+            duration, attempts, success = self._attempts(rng, faded, error, mac_retries, air)
+            if reply:
+                start = a.air.reply_at(t)
+            else:
+                start = a.air.free_at(max(t, a.air.host_until) if index == 0 else t, duration)
+            tt = start + duration
+            a.air.book(start, tt, host=index == 0 and not reply)
             a.stats["UA"] += 1
             a.stats["BC"] += attempts * (nbytes + link.frame_overhead_bytes)
             counters.transmissions += attempts
@@ -174,6 +169,26 @@ class RadioSimulation:
             last_d = d
             t = tt + link.hop_delay_s + rng.random() * link.hop_jitter_s
         return True, t, first_retries, last_d
+
+    def _attempts(
+        self, rng: random.Random, faded: bool, error: float, mac_retries: int, air: float
+    ) -> tuple[float, int, bool]:
+        """One hop's MAC attempts: (seconds they hold the air, attempts, delivered)."""
+        link = self.config.link
+        duration = 0.0
+        for attempt in range(mac_retries + 1):
+            if attempt:
+                duration += rng.random() * link.retry_backoff_s
+            duration += air
+            if not faded and rng.random() >= error:
+                return duration + link.mac_ack_time(), attempt + 1, True
+            duration += link.mac_ack_timeout_s
+        return duration, mac_retries + 1, False
+
+    def _queue_full(self, node: MeshNode, t: float) -> bool:
+        """More than ``tx_queue_s`` of air is booked at ``node`` after ``t``."""
+        limit = self.config.tx_queue_s
+        return node.busy_until - t > limit and node.air.backlog(t) > limit
 
     def transmit(
         self,
@@ -205,12 +220,12 @@ class RadioSimulation:
         flow.sent += 1
         rng = src.rng
         rr = 0 if options & OPT_DISABLE_ACK else src.module.get("RR")
-        if src.busy_until - t > self.config.tx_queue_s:
+        if self._queue_full(src, t):
             src.counters.queue_drops += 1
             flow.lost += 1 if dst is not None else 0
             self.schedule(t, self._status, src, frame_id, 0, DeliveryStatus.RESOURCE_ERROR, 0)
             return
-        t = max(t, src.busy_until)
+        t = max(t, src.air.host_until)
         rx_options = RX_ACKED | method
         delivered = 0
 
@@ -235,8 +250,9 @@ class RadioSimulation:
             if dst is None:
                 link = self.config.link
                 per_attempt = link.airtime(len(payload)) + link.mac_ack_timeout_s
+                t = src.air.free_at(t, (rr + 1) * per_attempt)
                 t_end = t + (rr + 1) * per_attempt
-                src.busy_until = t_end
+                src.air.book(t, t_end, host=True)
                 ok, retries, last_d = False, rr, 0.0
             else:
                 ok, t_end, retries, last_d = self.traverse([src, dst], len(payload), t, rng, rr)
@@ -280,7 +296,7 @@ class RadioSimulation:
                 assert dst is not None
                 back = route[::-1]
                 ack_ok, t_ack, _, _ = self.traverse(
-                    back, _NETWORK_ACK_BYTES, t_arr, rng, dst.module.get("RR"), slow_fade=False
+                    back, _NETWORK_ACK_BYTES, t_arr, rng, dst.module.get("RR"), reply=True
                 )
                 if ack_ok:
                     status, t = DeliveryStatus.SUCCESS, t_ack
@@ -342,12 +358,12 @@ class RadioSimulation:
             done.add(node.name)
             if hops >= limit:
                 continue
-            tt = max(t_rx, node.busy_until)
+            begin = tt = max(t_rx, node.busy_until)
             copy_times = []
             for _ in range(copies):
                 tt += rng.random() * link.broadcast_slot_s + air
                 copy_times.append(tt)
-            node.busy_until = tt
+            node.air.book(begin, tt, host=node is src)
             node.stats["BC"] += copies * (len(payload) + link.frame_overhead_bytes)
             if node is src:
                 status_time = tt

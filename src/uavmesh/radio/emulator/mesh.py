@@ -234,7 +234,7 @@ class MeshEmulator:
             self._host.open(node, link_path)
             node.powered = True
             node.reset_radio()
-            node.busy_until = 0.0
+            node.air.clear()
             node.parser = FrameParser(node.module.api_mode)
             self._host.changed()
             _log.info("node %s re-plugged on %s", name, node.device)

@@ -31,7 +31,7 @@ class NetworkCommands:
         options = data[12]
         command = data[13:15]
         parameter = bytes(data[15:])
-        t = max(now + self.sim.config.processing_s, src.busy_until)
+        t = max(now + self.sim.config.processing_s, src.air.host_until)
         dst = self.sim.by_addr.get(dest)
         route = self.sim.discover(src, dst, src.module.get("NH")) if dst is not None else None
         status, value = AT_TX_FAILURE, b""
@@ -53,7 +53,7 @@ class NetworkCommands:
                     t_arr,
                     rng,
                     dst.module.get("RR"),
-                    slow_fade=False,
+                    reply=True,
                 )
                 if back_ok:
                     status, value, t = result.status, result.value, t_back

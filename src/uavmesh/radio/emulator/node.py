@@ -8,6 +8,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from uavmesh.radio.address import Address
+from uavmesh.radio.emulator.airtime import AirSchedule
 from uavmesh.radio.emulator.config import NodeInfo
 from uavmesh.radio.emulator.counters import NodeCounters
 from uavmesh.radio.emulator.model import Position
@@ -41,10 +42,15 @@ class MeshNode:
         self.host_present = False
         self.outbuf = bytearray()
         self.powered = True
-        self.busy_until = 0.0  # modelled time the radio is free again
+        self.air = AirSchedule()
         self.routes: dict[Address, list[MeshNode]] = {}
         self.last_rssi = 0
         self.stats = {"GD": 0, "EA": 0, "TR": 0, "UA": 0, "ER": 0, "BC": 0}
+
+    @property
+    def busy_until(self) -> float:
+        """Modelled time the radio is free again (after everything booked)."""
+        return self.air.busy_until
 
     def rssi(self) -> int:
         return self.last_rssi
