@@ -14,9 +14,9 @@ time after the frame that caused it: digi-xbee's synchronous calls only start wa
 have written their frame, so an instant reply would be missed.
 
 Layout: :mod:`.config` and :mod:`.counters` (what callers see), :mod:`.ptyhost` (the
-pseudo-terminals), :mod:`.routing` (pure route finding), :mod:`.delivery` and
-:mod:`.netcommands` (the radio simulation); this module ties them to one thread and a timer
-heap.
+pseudo-terminals), :mod:`.routing` (pure route finding), :mod:`.airtime` (when each radio is
+on the air), :mod:`.delivery` and :mod:`.netcommands` (the radio simulation); this module ties
+them to one thread and a timer heap.
 
 Randomness: each module draws from its own generator seeded from ``(seed, address)``, so the
 outcome of a node's transmissions depends only on the seed and on what that node sends, not
