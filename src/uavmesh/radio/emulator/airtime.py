@@ -48,18 +48,17 @@ class AirSchedule:
     def backlog(self, t: float) -> float:
         """Seconds of air booked after ``t`` (what a packet handed in at ``t`` may wait for)."""
         index = bisect.bisect_left(self._stretches, (t,))
-        before = self._stretches[index - 1] if index else None
         booked = sum(end - start for start, end in self._stretches[index:])
-        if before is not None and before[1] > t:
-            booked += before[1] - t
-        return booked
+        return booked + self._on_air_until(t, index) - t
+
+    def queued_more_than(self, t: float, seconds: float) -> bool:
+        """More than ``seconds`` of air is booked after ``t`` (a full transmit queue)."""
+        return self.busy_until - t > seconds and self.backlog(t) > seconds  # cheap test first
 
     def free_at(self, t: float, duration: float) -> float:
         """The earliest start at or after ``t`` of a free stretch of ``duration`` seconds."""
         index = bisect.bisect_right(self._stretches, (t, float("inf")))
-        start = t
-        if index and self._stretches[index - 1][1] > start:
-            start = self._stretches[index - 1][1]
+        start = self._on_air_until(t, index)
         for begin, end in self._stretches[index:]:
             if begin >= start + duration:
                 break
@@ -68,7 +67,11 @@ class AirSchedule:
 
     def reply_at(self, t: float) -> float:
         """When a reply ready at ``t`` goes on air: once the stretch on air at ``t`` ends."""
-        index = bisect.bisect_right(self._stretches, (t, float("inf")))
+        return self._on_air_until(t, bisect.bisect_right(self._stretches, (t, float("inf"))))
+
+    def _on_air_until(self, t: float, index: int) -> float:
+        """The end of the stretch on air at ``t`` (``t`` if none); ``index``: the first
+        stretch starting after ``t`` (or at it)."""
         if index and self._stretches[index - 1][1] > t:
             return self._stretches[index - 1][1]
         return t

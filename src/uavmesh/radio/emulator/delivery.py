@@ -124,7 +124,7 @@ class RadioSimulation:
         holds, so only fast fading (per-attempt errors) can stop the reply; and each hop's
         firmware sends it after the packet on air, ahead of its queued packets, so no full
         queue drops it (:mod:`.airtime`). A packet takes the first free stretch of air long
-        enough for its MAC attempts (at the first hop, after the host's earlier packets).
+        enough for its MAC attempts; ``t`` of a host's packet is after its earlier ones.
 
         Returns (delivered, time it arrived or was given up, MAC retries on the first hop,
         distance of the last hop crossed).
@@ -139,14 +139,12 @@ class RadioSimulation:
             reachable = a.powered and b.powered and link.in_range(d)
             faded = not reachable or (not reply and rng.random() < link.fade_probability(d))
             error = link.attempt_error(d) if reachable else 1.0
-            if index and not reply and self._queue_full(a, t):
+            if index and not reply and a.air.queued_more_than(t, self.config.tx_queue_s):
                 a.counters.queue_drops += 1  # a relay with a full queue drops the packet
                 return False, t, first_retries, last_d
             duration, attempts, success = self._attempts(rng, faded, error, mac_retries, air)
-            if reply:
-                start = a.air.reply_at(t)
-            else:
-                start = a.air.free_at(max(t, a.air.host_until) if index == 0 else t, duration)
+            # the callers start a host's packet after its earlier ones (air.host_until)
+            start = a.air.reply_at(t) if reply else a.air.free_at(t, duration)
             tt = start + duration
             a.air.book(start, tt, host=index == 0 and not reply)
             a.stats["UA"] += 1
@@ -185,11 +183,6 @@ class RadioSimulation:
             duration += link.mac_ack_timeout_s
         return duration, mac_retries + 1, False
 
-    def _queue_full(self, node: MeshNode, t: float) -> bool:
-        """More than ``tx_queue_s`` of air is booked at ``node`` after ``t``."""
-        limit = self.config.tx_queue_s
-        return node.busy_until - t > limit and node.air.backlog(t) > limit
-
     def transmit(
         self,
         src: MeshNode,
@@ -220,7 +213,7 @@ class RadioSimulation:
         flow.sent += 1
         rng = src.rng
         rr = 0 if options & OPT_DISABLE_ACK else src.module.get("RR")
-        if self._queue_full(src, t):
+        if src.air.queued_more_than(t, self.config.tx_queue_s):
             src.counters.queue_drops += 1
             flow.lost += 1 if dst is not None else 0
             self.schedule(t, self._status, src, frame_id, 0, DeliveryStatus.RESOURCE_ERROR, 0)
