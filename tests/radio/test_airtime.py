@@ -109,5 +109,8 @@ def test_a_network_ack_is_not_queued_behind_the_downlink() -> None:
     acked, back, _, _ = sim.traverse([ground, uav], 4, arrived, random.Random(3), 10, reply=True)
     assert ok and acked
     assert back - arrived < 0.02  # after the downlink packet on air, not after the burst
-    host_next = ground.air.free_at(ground.air.host_until, 0.001)
-    assert host_next >= burst_end  # the host's next packet still queues behind the burst
+    # the reply moved neither the host's queue nor the radio's end of booked air
+    assert ground.air.host_until == burst_end and ground.busy_until == burst_end
+    later = burst_end + 1.0  # a reply with the radio idle holds the air, not the host's queue
+    sim.traverse([ground, uav], 4, later, random.Random(4), 10, reply=True)
+    assert ground.busy_until > later and ground.air.host_until == burst_end
